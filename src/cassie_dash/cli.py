@@ -1,0 +1,122 @@
+"""`cassie-dash`: one entry point; each command is a thin function over the layers.
+
+    cassie-dash bench sim|env|train [--quick] [--json]
+    cassie-dash train run|stand [--envs N] [--samples S] [--out DIR] [--resume PATH] ...
+    cassie-dash eval run|stand [...]
+    cassie-dash search | mechanics | dash | phases | poses [...]
+
+Flags are parsed by tyro from each command's dataclass; nested config fields are overridden by
+name, e.g. `--task.speed-range 0 3` or `--ppo.learning-rate 1e-4`.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import tyro
+
+Command = Callable[[list[str], str], int]
+COMMANDS: dict[str, Command] = {}
+
+
+def command(name: str) -> Callable[[Command], Command]:
+    def deco(fn: Command) -> Command:
+        COMMANDS[name] = fn
+        return fn
+
+    return deco
+
+
+def emit_json(obj: dict) -> None:
+    """The last stdout line: one JSON object."""
+    print(json.dumps(obj), flush=True)
+
+
+@dataclass
+class BenchSimArgs:
+    """Policy steps/s of the batched simulator vs plain mj_step loops (the ceiling)."""
+
+    quick: bool = False
+    """Short measurements (< 30 s in all)."""
+    json: bool = False
+    """Print one JSON object {"results": [...]} as the last line."""
+
+
+@command("bench sim")
+def bench_sim_cmd(argv: list[str], prog: str) -> int:
+    args = tyro.cli(BenchSimArgs, args=argv, prog=prog)
+    from cassie_dash.sim.bench import bench_sim
+
+    if args.quick:
+        rows = bench_sim(ns=(1, 16, 64), threads=(1, 2), seconds=0.25, repeats=1)
+    else:
+        rows = bench_sim(ns=(1, 16, 64, 256), threads=(1, 2), seconds=1.0, repeats=2)
+    _table(rows)
+    if args.json:
+        emit_json({"results": rows})
+    return 0
+
+
+@dataclass
+class BenchEnvArgs:
+    """Task steps/s (all task computations) vs the simulator alone, same worlds, same run."""
+
+    quick: bool = False
+    """Short measurement."""
+    json: bool = False
+    """Print one JSON object with `ratio` and `results` as the last line."""
+    envs: int = 64
+    """Number of worlds."""
+    threads: int = 2
+    """Simulator threads."""
+
+
+@command("bench env")
+def bench_env_cmd(argv: list[str], prog: str) -> int:
+    args = tyro.cli(BenchEnvArgs, args=argv, prog=prog)
+    from cassie_dash.tasks.bench import bench_env
+
+    row = bench_env(args.envs, args.threads, steps=100 if args.quick else 400, repeats=2)
+    _table([row])
+    if args.json:
+        emit_json({"ratio": row["ratio"], "results": [row]})
+    return 0
+
+
+def _table(rows: list[dict]) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    if not rows:
+        return
+    t = Table()
+    for k in rows[0]:
+        t.add_column(k)
+    for r in rows:
+        t.add_row(*(str(v) for v in r.values()))
+    Console(stderr=False).print(t)
+
+
+def _register_more() -> None:
+    """Commands that live in their own modules (kept out of this file's imports)."""
+    from cassie_dash import commands  # noqa: F401  (registers train/eval/search/... commands)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    _register_more()
+    for n_words in (2, 1):
+        name = " ".join(argv[:n_words])
+        if len(argv) >= n_words and name in COMMANDS:
+            return COMMANDS[name](argv[n_words:], f"cassie-dash {name}")
+    print("usage: cassie-dash <command> [flags]\ncommands:")
+    for name in sorted(COMMANDS):
+        print(f"  {name}")
+    return 0 if not argv or argv[0] in ("-h", "--help") else 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""CLI commands beyond the benchmarks; importing this package registers them."""

@@ -1,0 +1,113 @@
+"""Gait schedules: speed [m/s] -> (swing ratio, stride frequency [Hz]).
+
+`HandTuned` is the lab's hand-tuned mapping (PRIOR_ART §2, osudrl/apex `update_speed`).
+`Polynomial` is a fitted schedule (the gait-parameter search writes it as JSON): cubic
+polynomials of ratio(v) and freq(v) valid over a speed range, clipped to valid gait values.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Protocol
+
+import torch
+
+from cassie_dash.io import atomic_write_text
+
+RATIO_RANGE = (0.05, 0.95)
+"""Valid swing ratios [-]."""
+FREQ_RANGE = (0.5, 3.0)
+"""Valid stride (cycle) frequencies [Hz]."""
+
+
+class GaitSchedule(Protocol):
+    """Maps a batch of speeds to gait parameters."""
+
+    name: str
+
+    def __call__(self, speed: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(N,) speeds -> ((N,) ratio, (N,) freq)."""
+
+
+@dataclass(frozen=True)
+class HandTuned:
+    """r = 0.4 up to 1 m/s, +0.4/3 per m/s to 0.8 at 4 m/s (capped); f = 1.25 Hz up to 1 m/s,
+    1.25 (1 + 0.25 (v - 1)) to 1.875 Hz at 3 m/s, constant above."""
+
+    name: str = "hand"
+
+    def __call__(self, speed: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        v = speed.clamp(min=0.0)
+        ratio = (0.4 + 0.4 * (v - 1.0) / 3.0).clamp(0.4, 0.8)
+        freq = (1.25 * (1.0 + 0.25 * (v - 1.0))).clamp(1.25, 1.875)
+        return ratio, freq
+
+
+def swing_height(speed: torch.Tensor) -> torch.Tensor:
+    """Hand-tuned swing-foot height target [m]: 0.1 to 1 m/s, linear to 0.3 at 3 m/s."""
+    return (0.1 + 0.1 * (speed - 1.0)).clamp(0.1, 0.3)
+
+
+@dataclass(frozen=True)
+class Polynomial:
+    """ratio(v) = sum_k ratio_coef[k] v^k, freq(v) likewise (k = 0..degree), clipped."""
+
+    ratio_coef: tuple[float, ...]
+    """Coefficients of ratio(v), lowest order first."""
+    freq_coef: tuple[float, ...]
+    """Coefficients of freq(v) [Hz], lowest order first."""
+    speed_range: tuple[float, float]
+    """Speeds [m/s] the fit is valid over; outside, the speed is clamped into it."""
+    name: str = "optimized"
+
+    def __post_init__(self) -> None:
+        lo, hi = self.speed_range
+        if not (0.0 <= lo < hi):
+            raise ValueError(f"speed_range={self.speed_range}: need 0 <= lo < hi")
+        if not self.ratio_coef or not self.freq_coef:
+            raise ValueError("ratio_coef and freq_coef must be non-empty")
+
+    def __call__(self, speed: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        v = speed.clamp(*self.speed_range).to(torch.float64)
+        ratio = sum(c * v**k for k, c in enumerate(self.ratio_coef))
+        freq = sum(c * v**k for k, c in enumerate(self.freq_coef))
+        ratio = torch.as_tensor(ratio).clamp(*RATIO_RANGE).to(speed.dtype)
+        freq = torch.as_tensor(freq).clamp(*FREQ_RANGE).to(speed.dtype)
+        return ratio, freq
+
+    def save(self, path: str | Path) -> None:
+        """Write as JSON, atomically."""
+        atomic_write_text(Path(path), json.dumps(asdict(self), indent=2))
+
+    @classmethod
+    def load(cls, path: str | Path) -> Polynomial:
+        """Read a schedule JSON; wrong or missing fields give a clear error."""
+        raw = json.loads(Path(path).read_text())
+        need = {"ratio_coef", "freq_coef", "speed_range"}
+        if not isinstance(raw, dict) or not need <= set(raw):
+            got = sorted(raw) if isinstance(raw, dict) else type(raw).__name__
+            raise ValueError(f"schedule file {path}: needs fields {sorted(need)}, got {got}")
+        extra = set(raw) - need - {"name"}
+        if extra:
+            raise ValueError(f"schedule file {path}: unknown fields {sorted(extra)}")
+        return cls(
+            ratio_coef=tuple(float(c) for c in raw["ratio_coef"]),
+            freq_coef=tuple(float(c) for c in raw["freq_coef"]),
+            speed_range=(float(raw["speed_range"][0]), float(raw["speed_range"][1])),
+            name=str(raw.get("name", "optimized")),
+        )
+
+
+def resolve(spec: str | None, default_dir: Path | None = None) -> GaitSchedule:
+    """'hand' (or None) -> HandTuned; 'optimized' -> the shipped fit; else a JSON path."""
+    if spec in (None, "hand"):
+        return HandTuned()
+    if spec == "optimized":
+        base = default_dir or Path(__file__).resolve().parents[3] / "policies"
+        return Polynomial.load(base / "schedule_optimized.json")
+    p = Path(spec)
+    if not p.exists():
+        raise ValueError(f"schedule {spec!r}: not 'hand', 'optimized' or an existing JSON file")
+    return Polynomial.load(p)

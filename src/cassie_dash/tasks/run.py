@@ -1,0 +1,245 @@
+"""Running: gait-conditioned clock reward, forward speed command 0-5 m/s (the paper's task).
+
+Actor observation = robot state (35) + [sin, cos of the phase, ratio, freq, speed command] (5).
+Commands: speed ~ U[0, v_max] (v_max grows with a curriculum if enabled), resampled at random
+times; ratio and freq ~ U within (+-ratio_offset, +-freq_offset) of the hand-tuned schedule at
+that speed, clipped to valid values. Reward terms and weights: PRIOR_ART §3, with the speed
+term strengthened (see docs/TRAINING.md). See `CassieEnv` for the order of operations.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import torch
+
+from cassie_dash.gait import clock
+from cassie_dash.gait.schedule import FREQ_RANGE, RATIO_RANGE, GaitSchedule, HandTuned
+from cassie_dash.model.constants import FOOT_BODIES, NOMINAL_QPOS
+from cassie_dash.tasks.env import CassieEnv, EnvConfig
+from cassie_dash.tasks.manager import TermWeight
+from cassie_dash.tasks.state import yaw_quat
+from cassie_dash.tasks.terms import rewards as R
+
+
+def default_run_weights() -> dict[str, TermWeight]:
+    return {
+        "forward_speed": TermWeight(0.25, 1.5),
+        "lateral_speed": TermWeight(0.05, 2.0),
+        "orientation": TermWeight(0.10, 30.0),
+        "swing_force_left": TermWeight(0.075, 0.01),
+        "swing_force_right": TermWeight(0.075, 0.01),
+        "stance_speed_left": TermWeight(0.075, 1.0),
+        "stance_speed_right": TermWeight(0.075, 1.0),
+        "pelvis_acceleration": TermWeight(0.05, 0.01),
+        "action_change": TermWeight(0.10, 8.0),
+        "torque": TermWeight(0.10, 1.0),
+        "foot_orientation": TermWeight(0.0, 10.0),
+    }
+
+
+@dataclass(frozen=True)
+class RunTaskConfig(EnvConfig):
+    """The running task."""
+
+    speed_range: tuple[float, float] = (0.0, 5.0)
+    """Forward speed command range [m/s] (forward only)."""
+    resample_prob: float = 1.0 / 150.0
+    """Per-step probability of drawing a new command within an episode [-]."""
+    ratio_offset: float = 0.2
+    """Half-width of the swing-ratio sampling box around the schedule [-]."""
+    freq_offset: float = 0.625
+    """Half-width of the frequency sampling box around the schedule [Hz]."""
+    ratio_range: tuple[float, float] = RATIO_RANGE
+    """Valid swing ratios (clip) [-]."""
+    freq_range: tuple[float, float] = FREQ_RANGE
+    """Valid stride frequencies (clip) [Hz]."""
+    kappa: float = 100.0
+    """Von Mises concentration of the clock indicator edges [-]."""
+    curriculum: bool = True
+    """Grow the top of the speed range as tracking improves (starts at `curriculum_start`)."""
+    curriculum_start: float = 1.5
+    """Initial top command speed under the curriculum [m/s]."""
+    curriculum_step: float = 0.25
+    """Increase of the top speed per promotion [m/s]."""
+    curriculum_error: float = 0.35
+    """Promote when the mean speed error of episodes near the top speed is below this [m/s]."""
+    init_speed_prob: float = 0.5
+    """Probability that a reset starts the pelvis moving at a fraction of the command [-]."""
+    weights: dict[str, TermWeight] = field(default_factory=default_run_weights)
+    """Reward terms: weight and kernel scale per term name."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        lo, hi = self.speed_range
+        if not (0.0 <= lo <= hi <= 10.0):
+            raise ValueError(f"RunTaskConfig.speed_range={self.speed_range}: need 0<=lo<=hi<=10")
+        rlo, rhi = self.ratio_range
+        if not (0.0 < rlo <= rhi < 1.0):
+            raise ValueError(f"RunTaskConfig.ratio_range={self.ratio_range}: within (0, 1)")
+        flo, fhi = self.freq_range
+        if not (0.0 < flo <= fhi):
+            raise ValueError(f"RunTaskConfig.freq_range={self.freq_range}: need 0 < lo <= hi")
+        for name in ("ratio_offset", "freq_offset", "resample_prob", "init_speed_prob"):
+            v = getattr(self, name)
+            if not (0.0 <= v <= (1.0 if name.endswith("prob") else 2.0)):
+                raise ValueError(f"RunTaskConfig.{name}={v}: out of range")
+        if self.kappa <= 0:
+            raise ValueError(f"RunTaskConfig.kappa={self.kappa}: must be > 0")
+
+
+def nominal_foot_quat(model: mujoco.MjModel) -> torch.Tensor:
+    """(2, 4) world orientations of the feet at the nominal stand (heading 0)."""
+    data = mujoco.MjData(model)
+    data.qpos[:] = NOMINAL_QPOS
+    mujoco.mj_kinematics(model, data)
+    ids = [model.body(b).id for b in FOOT_BODIES]
+    return torch.tensor(data.xquat[ids], dtype=torch.float32)
+
+
+class RunTask(CassieEnv):
+    """Gait-conditioned running."""
+
+    task_obs_dim = 5
+    task_obs_names = (("clock", 2), ("ratio", 1), ("freq", 1), ("speed_cmd", 1))
+
+    def __init__(self, cfg: RunTaskConfig, sim=None, schedule: GaitSchedule | None = None):
+        self.schedule = schedule or HandTuned()
+        self.speed_max = cfg.curriculum_start if cfg.curriculum else cfg.speed_range[1]
+        self.speed_max = min(self.speed_max, cfg.speed_range[1])
+        self.fixed_commands: tuple[torch.Tensor, ...] | None = None
+        super().__init__(cfg, sim)
+
+    # --- terms -------------------------------------------------------------------------------
+    def reward_terms(self) -> dict:
+        return {
+            "forward_speed": R.forward_speed,
+            "lateral_speed": R.lateral_speed,
+            "orientation": R.pelvis_orientation,
+            "swing_force_left": lambda s: R.swing_force(s, 0),
+            "swing_force_right": lambda s: R.swing_force(s, 1),
+            "stance_speed_left": lambda s: R.stance_speed(s, 0),
+            "stance_speed_right": lambda s: R.stance_speed(s, 1),
+            "pelvis_acceleration": R.pelvis_acceleration,
+            "action_change": R.action_change,
+            "torque": R.torque,
+            "foot_orientation": lambda s: R.foot_orientation(s, self.foot_ref),
+        }
+
+    def reward_weights(self) -> dict[str, TermWeight]:
+        return self.cfg.weights
+
+    # --- buffers and commands ----------------------------------------------------------------
+    def _init_task_buffers(self) -> None:
+        n = self.num_envs
+        self.phase = torch.zeros(n)
+        self.ratio = torch.zeros(n)
+        self.freq = torch.zeros(n)
+        self.speed_cmd = torch.zeros(n)
+        self.swing = torch.zeros(n, 2)
+        self.ep_speed_err = torch.zeros(n)
+        self.ep_speed = torch.zeros(n)
+        self.foot_ref = nominal_foot_quat(self.sim.model)
+        self.curriculum_score = 0.0
+
+    def set_commands(self, speed: torch.Tensor, ratio: torch.Tensor, freq: torch.Tensor) -> None:
+        """Pin every world's commands (evaluation, search, dash); disables resampling."""
+        self.fixed_commands = (speed.clone(), ratio.clone(), freq.clone())
+        self.speed_cmd[:], self.ratio[:], self.freq[:] = self.fixed_commands
+        self._update_swing()
+
+    def _sample(self, ids: torch.Tensor) -> None:
+        if self.fixed_commands is not None:
+            s, r, f = self.fixed_commands
+            self.speed_cmd[ids], self.ratio[ids], self.freq[ids] = s[ids], r[ids], f[ids]
+            return
+        c = self.cfg
+        n = int(ids.numel())
+        lo = c.speed_range[0]
+        speed = lo + (self.speed_max - lo) * torch.rand(n, generator=self.gen)
+        r0, f0 = self.schedule(speed)
+        u = 2 * torch.rand((n, 2), generator=self.gen) - 1
+        self.speed_cmd[ids] = speed
+        self.ratio[ids] = (r0 + c.ratio_offset * u[:, 0]).clamp(*c.ratio_range)
+        self.freq[ids] = (f0 + c.freq_offset * u[:, 1]).clamp(*c.freq_range)
+
+    def _start_state(self, ids: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        n = int(ids.numel())
+        qpos = self.nominal_qpos.expand(n, -1).clone()
+        qvel = torch.zeros(n, self.sim.model.nv)
+        # hip roll/yaw/pitch are outside the closed loops: perturbing them keeps loops closed
+        for j in (7, 8, 9, 21, 22, 23):
+            qpos[:, j] += 0.05 * (2 * torch.rand(n, generator=self.gen) - 1)
+        yaw = 0.1 * (2 * torch.rand(n, generator=self.gen) - 1)
+        qpos[:, 3:7] = yaw_quat(yaw)
+        return qpos, qvel
+
+    def _reset_task(self, ids: torch.Tensor) -> None:
+        self._sample(ids)
+        self.phase[ids] = torch.rand(int(ids.numel()), generator=self.gen)
+        self.ep_speed_err[ids] = 0.0
+        self.ep_speed[ids] = 0.0
+        self._update_swing()
+
+    def _update_swing(self) -> None:
+        phis = clock.foot_phases(self.phase)
+        self.swing = clock.swing_indicator(phis, self.ratio[:, None], self.cfg.kappa)
+
+    def _advance(self) -> None:
+        self.phase = clock.advance(self.phase, self.freq, self.policy_dt)
+        self._update_swing()
+
+    def _resample(self) -> None:
+        if self.fixed_commands is not None:
+            return
+        due = torch.rand(self.num_envs, generator=self.gen) < self.cfg.resample_prob
+        if bool(due.any()):
+            self._sample(due.nonzero().squeeze(-1))
+
+    def _gait(self):
+        return self.phase, self.ratio, self.freq, self.speed_cmd, self.swing
+
+    def _task_obs(self) -> torch.Tensor:
+        return torch.cat(
+            [
+                clock.clock_features(self.phase),
+                self.ratio[:, None],
+                self.freq[:, None],
+                self.speed_cmd[:, None],
+            ],
+            dim=-1,
+        )
+
+    def _mirror_task_obs(self, x: torch.Tensor) -> torch.Tensor:
+        # the mirrored robot's left foot runs the old right foot's phase: phi + 0.5
+        return torch.cat([-x[..., 0:2], x[..., 2:]], dim=-1)
+
+    # --- metrics and curriculum ----------------------------------------------------------------
+    def _track(self, st, log: dict) -> None:
+        err = (st.base_vel_h[:, 0] - self.speed_cmd).abs()
+        self.ep_speed_err += err
+        self.ep_speed += st.base_vel_h[:, 0]
+        log["/metrics/speed_error"] = err.mean()
+        log["/metrics/forward_speed"] = st.base_vel_h[:, 0].mean()
+        log["/metrics/speed_max"] = torch.tensor(self.speed_max)
+        log["/metrics/nonfinite_rewards"] = torch.tensor(float(self.manager.nonfinite_count))
+
+    def _log_episode_end(self, ids: torch.Tensor, log: dict) -> None:
+        steps = self.episode_length_buf[ids].clamp(min=1).float()
+        err = self.ep_speed_err[ids] / steps
+        log["/metrics/episode_speed_error"] = err.mean()
+        c = self.cfg
+        if not c.curriculum or self.fixed_commands is not None:
+            return
+        top = self.speed_cmd[ids] > self.speed_max - 0.75
+        full = self.episode_length_buf[ids] >= self.max_episode_length
+        if bool(top.any()):
+            good = ((err[top] < c.curriculum_error) & full[top]).float()
+            # running score over recent top-speed episodes, so one lucky batch cannot promote
+            for g in good.tolist():
+                self.curriculum_score = 0.95 * self.curriculum_score + 0.05 * g
+            if self.curriculum_score > 0.8 and self.speed_max < c.speed_range[1]:
+                self.speed_max = min(self.speed_max + c.curriculum_step, c.speed_range[1])
+                self.curriculum_score = 0.0
+        log["/metrics/curriculum_score"] = torch.tensor(self.curriculum_score)
