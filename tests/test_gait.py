@@ -1,0 +1,78 @@
+"""Gait clock and schedules."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import torch
+
+from cassie_dash.gait import clock
+from cassie_dash.gait.schedule import HandTuned, Polynomial, resolve
+
+
+def test_hand_tuned_values() -> None:
+    v = torch.tensor([0.0, 1.0, 2.0, 3.0, 4.0, 5.0])
+    ratio, freq = HandTuned()(v)
+    exp_r = [0.4, 0.4, 0.4 + 0.4 / 3, 0.4 + 0.8 / 3, 0.8, 0.8]
+    exp_f = [1.25, 1.25, 1.5625, 1.875, 1.875, 1.875]
+    assert torch.allclose(ratio, torch.tensor(exp_r))
+    assert torch.allclose(freq, torch.tensor(exp_f))
+
+
+def test_swing_indicator_matches_plain_loop() -> None:
+    """Oracle: the batched indicator equals the piecewise definition away from the edges."""
+    phi = torch.rand(2000, generator=torch.Generator().manual_seed(0))
+    ratio = 0.2 + 0.6 * torch.rand(2000, generator=torch.Generator().manual_seed(1))
+    ind = clock.swing_indicator(phi, ratio, kappa=100.0)
+    for p, r, i in zip(phi.tolist(), ratio.tolist(), ind.tolist(), strict=True):
+        d_edge = min(abs(p - (1 - r)), p, 1 - p)
+        if d_edge > 0.08:
+            assert abs(i - (1.0 if p >= 1 - r else 0.0)) < 1e-3
+
+
+def test_indicator_continuous_across_wrap() -> None:
+    r = torch.tensor(0.4)
+    a = clock.swing_indicator(torch.tensor(0.9999), r)
+    b = clock.swing_indicator(torch.tensor(0.0), r)
+    assert abs(float(a - b)) < 0.02
+
+
+def test_two_flight_phases_when_ratio_above_half() -> None:
+    """Both feet swing at once twice per cycle for ratio > 0.5."""
+    phi = torch.linspace(0, 1, 1001)[:-1]
+    feet = clock.foot_phases(phi)
+    sw = clock.swing_indicator(feet, torch.tensor(0.7)) > 0.5
+    both = (sw[:, 0] & sw[:, 1]).int()
+    rises = int(((both[1:] - both[:-1]) == 1).sum()) + int(both[0] and not both[-1])
+    assert rises == 2
+    assert abs(float(both.float().mean()) - 2 * (0.7 - 0.5)) < 0.01
+
+
+def test_advance_wraps() -> None:
+    p = clock.advance(torch.tensor([0.95]), torch.tensor([2.0]), 0.05)
+    assert torch.allclose(p, torch.tensor([0.05]), atol=1e-6)
+
+
+def test_polynomial_roundtrip_and_clip(tmp_path) -> None:
+    s = Polynomial(ratio_coef=(0.4, 0.1), freq_coef=(1.0, 0.5, 0.0, 0.01), speed_range=(0.5, 5))
+    f = tmp_path / "s.json"
+    s.save(f)
+    s2 = resolve(str(f))
+    v = torch.tensor([0.0, 2.0, 9.0])
+    r, fr = s2(v)
+    assert torch.allclose(r, torch.tensor([0.45, 0.6, 0.9]))
+    assert fr.max() <= 3.0
+    assert s2.speed_range == (0.5, 5.0)
+
+
+def test_bad_schedule_files(tmp_path) -> None:
+    f = tmp_path / "bad.json"
+    f.write_text(json.dumps({"ratio": [1]}))
+    with pytest.raises(ValueError, match="needs fields"):
+        Polynomial.load(f)
+    f.write_text(json.dumps({"ratio_coef": [1], "freq_coef": [1], "speed_range": [3, 1]}))
+    with pytest.raises(ValueError, match="speed_range"):
+        Polynomial.load(f)
+    with pytest.raises(ValueError, match="schedule"):
+        resolve(str(tmp_path / "missing.json"))

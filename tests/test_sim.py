@@ -1,0 +1,150 @@
+"""Batched simulator: resets, divergence isolation, determinism, randomization knobs."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+import torch
+
+from cassie_dash.model.constants import NEUTRAL, NOMINAL_QPOS
+from cassie_dash.sim.cpu import CpuSim
+from cassie_dash.sim.randomize import RandomizationConfig, nominal_params, sample_params
+
+N = 4
+
+
+def _start(sim: CpuSim) -> None:
+    n = sim.num_worlds
+    sim.reset(
+        torch.arange(n),
+        torch.tensor(NOMINAL_QPOS).expand(n, -1),
+        torch.zeros(n, sim.model.nv),
+        torch.tensor(NEUTRAL).expand(n, -1),
+    )
+
+
+@pytest.fixture(scope="module")
+def sim() -> CpuSim:
+    return CpuSim(N, 2)
+
+
+def test_bad_arguments() -> None:
+    with pytest.raises(ValueError, match="num_worlds=0"):
+        CpuSim(0)
+    with pytest.raises(ValueError, match="nthread=0"):
+        CpuSim(1, 0)
+
+
+def test_step_matches_plain_mj_step_loop(sim: CpuSim) -> None:
+    """Oracle: the batch equals a plain per-world mj_step loop, bit for bit."""
+    _start(sim)
+    targets = torch.tensor(NEUTRAL).expand(N, -1) + 0.1 * torch.randn(N, 10)
+    sim.set_targets(targets)
+    st = sim.step(50)
+    m = sim.model
+    for w in range(N):
+        d = mujoco.MjData(m)
+        d.qpos[:] = NOMINAL_QPOS
+        d.ctrl[:] = targets[w].double().numpy()
+        mujoco.mj_forward(m, d)
+        mujoco.mj_step(m, d, nstep=50)
+        np.testing.assert_array_equal(sim._qpos[w], d.qpos)
+        assert torch.allclose(st.qpos[w], torch.tensor(d.qpos, dtype=torch.float32))
+
+
+def test_reads_are_torch_float32(sim: CpuSim) -> None:
+    _start(sim)
+    st = sim.step(10)
+    assert st.qpos.dtype == torch.float32 and st.qpos.shape == (N, 35)
+    assert st.qvel.shape == (N, 32) and st.motor_torque.shape == (N, 10)
+    assert st.sensors["left-foot-force"].shape == (N, 3)
+    assert not st.diverged.any()
+
+
+def test_partial_reset_leaves_others(sim: CpuSim) -> None:
+    _start(sim)
+    sim.step(100)
+    before = sim._qpos.copy()
+    q = torch.tensor(NOMINAL_QPOS).expand(1, -1).clone()
+    sim.reset(torch.tensor([2]), q, torch.zeros(1, 32), torch.tensor(NEUTRAL)[None])
+    np.testing.assert_array_equal(sim._qpos[[0, 1, 3]], before[[0, 1, 3]])
+    np.testing.assert_allclose(sim._qpos[2], NOMINAL_QPOS)
+    assert float(sim._time[2]) == 0.0
+
+
+def test_diverging_world_is_flagged_and_isolated() -> None:
+    sim = CpuSim(3, 2)
+    _start(sim)
+    ref = CpuSim(3, 2)
+    _start(ref)
+    sim._qvel[1, 2] = np.nan  # poison world 1
+    st = sim.step(20)
+    st_ref = ref.step(20)
+    assert st.diverged.tolist() == [False, True, False]
+    for w in (0, 2):
+        assert torch.equal(st.qpos[w], st_ref.qpos[w])
+    # the flagged world is reset by the caller and runs again
+    q = torch.tensor(NOMINAL_QPOS)[None]
+    sim.reset(torch.tensor([1]), q, torch.zeros(1, 32), torch.tensor(NEUTRAL)[None])
+    assert not sim.step(20).diverged.any()
+
+
+def test_deterministic() -> None:
+    out = []
+    for _ in range(2):
+        s = CpuSim(2, 2)
+        _start(s)
+        g = torch.Generator().manual_seed(3)
+        s.randomize(torch.arange(2), sample_params(RandomizationConfig(), 2, 26, 32, g))
+        for _ in range(5):
+            s.set_targets(torch.tensor(NEUTRAL) + 0.2 * torch.randn((2, 10), generator=g))
+            st = s.step(50)
+        out.append(st.qpos)
+    assert torch.equal(out[0], out[1])
+
+
+KNOBS = {
+    "friction_scale": lambda p: p["friction_scale"].fill_(0.2),
+    "mass_scale": lambda p: p["mass_scale"].fill_(1.25),
+    "com_offset": lambda p: p["com_offset"].fill_(0.01),
+    "damping_scale": lambda p: p["damping_scale"].fill_(3.5),
+    "spring_scale": lambda p: p["spring_scale"].fill_(0.5),
+    "kp_scale": lambda p: p["kp_scale"].fill_(0.5),
+    "kd_scale": lambda p: p["kd_scale"].fill_(3.0),
+    "torque_efficiency": lambda p: p["torque_efficiency"].fill_(0.5),
+    "contact_stiffness_scale": lambda p: p["contact_stiffness_scale"].fill_(3.0),
+}
+
+
+@pytest.mark.parametrize("knob", sorted(KNOBS))
+def test_each_randomization_knob_changes_dynamics(knob: str) -> None:
+    """World 1 gets the knob changed, world 0 stays nominal; their trajectories must differ."""
+    sim = CpuSim(2, 1)
+    nb, nv = sim.model.nbody, sim.model.nv
+    p = nominal_params(2, nb, nv)
+    changed = nominal_params(1, nb, nv)
+    KNOBS[knob](changed)
+    for k in p:
+        p[k][1] = changed[k][0]
+    sim.randomize(torch.arange(2), p)
+    _start(sim)
+    # push the robot so contact, damping and PD all act
+    g = torch.Generator().manual_seed(0)
+    for _ in range(8):
+        sim.set_targets(torch.tensor(NEUTRAL) + 0.3 * torch.randn((1, 10), generator=g))
+        st = sim.step(50)
+    diff = (st.qpos[0] - st.qpos[1]).abs().max()
+    assert diff > 1e-4, f"{knob} had no effect (max |dq| = {diff})"
+
+
+def test_unknown_knob_rejected(sim: CpuSim) -> None:
+    with pytest.raises(ValueError, match="unknown randomization parameter"):
+        sim.randomize(torch.arange(N), {"gravity_scale": torch.ones(N)})
+
+
+def test_bad_randomization_range() -> None:
+    with pytest.raises(ValueError, match="friction"):
+        RandomizationConfig(friction=(1.2, 0.8))
+    with pytest.raises(ValueError, match="com"):
+        RandomizationConfig(com=0.5)

@@ -1,0 +1,173 @@
+"""Tasks: registry smoke, observation layout, reward-term properties, sampling, mirror, NaN."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import pytest
+import torch
+
+from cassie_dash.model.mirror import mirror_qpos, mirror_qvel
+from cassie_dash.sim.randomize import RandomizationConfig
+from cassie_dash.tasks import registry
+from cassie_dash.tasks.env import NoiseConfig
+from cassie_dash.tasks.manager import RewardManager, TermWeight
+from cassie_dash.tasks.run import RunTask, RunTaskConfig
+from cassie_dash.tasks.terms import rewards as R
+
+from .helpers import constructed_state
+
+
+@pytest.mark.parametrize("name", registry.names())
+def test_every_registered_task_steps(name: str) -> None:
+    spec = registry.get(name)
+    env = registry.make(name, replace(spec.config_cls(), num_envs=4, nthread=1))
+    obs = env.get_observations()
+    assert obs["policy"].shape == (4, env.obs_dim)
+    for _ in range(5):
+        obs, rew, dones, extras = env.step(torch.zeros(4, 10))
+    assert rew.shape == (4,) and dones.shape == (4,)
+    assert "time_outs" in extras and "log" in extras
+    assert torch.isfinite(obs["policy"]).all() and torch.isfinite(obs["critic"]).all()
+    assert ((rew >= 0) & (rew <= 1)).all()
+
+
+def test_unknown_task() -> None:
+    with pytest.raises(ValueError, match="unknown task"):
+        registry.get("fly")
+
+
+def test_run_observation_layout() -> None:
+    env = RunTask(RunTaskConfig(num_envs=2, nthread=1))
+    layout = env.obs_layout()
+    assert [n for n, _ in layout][:2] == ["pelvis_quat_h", "pelvis_gyro"]
+    assert sum(d for _, d in layout) == env.obs_dim == 40
+    o = env.get_observations()["policy"]
+    assert o.shape == (2, 40)
+    # the task block: clock (sin, cos), ratio, freq, speed
+    assert torch.allclose(o[:, 35:37].norm(dim=-1), torch.ones(2), atol=1e-5)
+    assert torch.equal(o[:, 37], env.ratio) and torch.equal(o[:, 39], env.speed_cmd)
+
+
+def test_bad_config_values() -> None:
+    with pytest.raises(ValueError, match="speed_range"):
+        RunTaskConfig(speed_range=(-1.0, 5.0))
+    with pytest.raises(ValueError, match="ratio_range"):
+        RunTaskConfig(ratio_range=(0.0, 1.2))
+    with pytest.raises(ValueError, match="freq_range"):
+        RunTaskConfig(freq_range=(-1.0, 2.0))
+    with pytest.raises(ValueError, match="num_envs"):
+        RunTaskConfig(num_envs=0)
+    with pytest.raises(ValueError, match="unknown reward term"):
+        RunTask(RunTaskConfig(num_envs=1, nthread=1, weights={"speed": TermWeight(1.0, 1.0)}))
+
+
+def test_command_sampling_bounds() -> None:
+    cfg = RunTaskConfig(num_envs=256, nthread=2, curriculum=False)
+    env = RunTask(cfg)
+    from cassie_dash.gait.schedule import HandTuned
+
+    r0, f0 = HandTuned()(env.speed_cmd)
+    assert (env.speed_cmd >= 0).all() and (env.speed_cmd <= 5).all()
+    assert env.speed_cmd.max() > 4.0  # the full range is used
+    assert ((env.ratio - r0).abs() <= 0.2 + 1e-6).all()
+    assert ((env.freq - f0).abs() <= 0.625 + 1e-6).all()
+    assert (env.ratio >= 0.05).all() and (env.ratio <= 0.95).all()
+    assert (env.freq >= 0.5).all() and (env.freq <= 3.0).all()
+
+
+def test_reward_terms_on_constructed_states() -> None:
+    still = constructed_state(foot_vel=(0.0, 0.0), swing=(0.0, 0.0))
+    slide = constructed_state(foot_vel=(0.5, 0.0), swing=(0.0, 0.0))
+    assert R.stance_speed(slide, 0) > R.stance_speed(still, 0)
+    loaded_swing = constructed_state(foot_force=(300.0, 0.0), swing=(1.0, 0.0))
+    free_swing = constructed_state(foot_force=(0.0, 0.0), swing=(1.0, 0.0))
+    assert R.swing_force(loaded_swing, 0) > R.swing_force(free_swing, 0) == 0
+    # speed error is monotone in |v - v*|, zero inside the dead zone
+    errs = [float(R.forward_speed(constructed_state(vx=v, cmd=3.0))) for v in (3.0, 2.5, 2, 1)]
+    assert errs[0] == 0 and errs == sorted(errs)
+
+
+def test_manager_bounds_and_nan_guard() -> None:
+    terms = {"a": lambda s: torch.tensor([0.0, 1.0, float("nan")]), "b": lambda s: torch.zeros(3)}
+    m = RewardManager(terms, {"a": TermWeight(1.0, 1.0), "b": TermWeight(3.0, 1.0)})
+    r, log = m.compute(None)  # type: ignore[arg-type]
+    assert torch.isfinite(r).all() and ((r >= 0) & (r <= 1)).all()
+    assert float(r[0]) == pytest.approx(1.0) and float(r[2]) == pytest.approx(0.75)
+    assert m.nonfinite_count == 1 and "/reward/a" in log
+
+
+def test_random_actions_with_randomization_no_nan() -> None:
+    cfg = RunTaskConfig(num_envs=8, nthread=2, randomization=RandomizationConfig(enabled=True))
+    env = RunTask(cfg)
+    g = torch.Generator().manual_seed(0)
+    for _ in range(2000):
+        obs, rew, _, _ = env.step(torch.randn((8, 10), generator=g))
+        assert torch.isfinite(rew).all()
+        assert torch.isfinite(obs["policy"]).all() and torch.isfinite(obs["critic"]).all()
+    assert env.manager.nonfinite_count == 0
+
+
+def test_same_seed_same_trajectory() -> None:
+    def run() -> torch.Tensor:
+        env = RunTask(RunTaskConfig(num_envs=4, nthread=2, seed=7))
+        g = torch.Generator().manual_seed(1)
+        for _ in range(30):
+            obs, *_ = env.step(0.3 * torch.randn((4, 10), generator=g))
+        return obs["critic"]
+
+    assert torch.equal(run(), run())
+
+
+def test_mirror_maps_are_involutions() -> None:
+    env = RunTask(RunTaskConfig(num_envs=3, nthread=1))
+    o = env.get_observations()
+    for group in ("policy", "critic"):
+        x = o[group]
+        assert torch.allclose(env.mirror_obs(group, env.mirror_obs(group, x)), x)
+    a = torch.randn(3, 10)
+    assert torch.equal(env.mirror_actions(env.mirror_actions(a)), a)
+    q, v = torch.randn(3, 35), torch.randn(3, 32)
+    assert torch.equal(mirror_qpos(mirror_qpos(q)), q) and torch.equal(mirror_qvel(mirror_qvel(v)), v)
+
+
+def test_mirrored_state_under_mirrored_actions_stays_mirrored() -> None:
+    """World 1 starts as the mirror of world 0 and gets mirrored actions for 20 steps."""
+    cfg = RunTaskConfig(
+        num_envs=2,
+        nthread=1,
+        randomization=RandomizationConfig(enabled=False),
+        noise=NoiseConfig(enabled=False),
+        curriculum=False,
+    )
+    env = RunTask(cfg)
+    q0 = env.nominal_qpos.clone()
+    q0[7] += 0.03  # an asymmetric start (left hip roll)
+    q0[9] += 0.05
+    qpos = torch.stack([q0, mirror_qpos(q0)])
+    qvel = torch.zeros(2, 32)
+    env.sim.reset(torch.arange(2), qpos, qvel, env.neutral.expand(2, 10))
+    env.set_commands(torch.ones(2), torch.full((2,), 0.5), torch.full((2,), 1.5))
+    env.phase[:] = torch.tensor([0.1, 0.6])
+    g = torch.Generator().manual_seed(0)
+    for _ in range(20):
+        a0 = 0.1 * torch.randn((1, 10), generator=g)
+        env.step(torch.cat([a0, env.mirror_actions(a0)]))
+    o = env.get_observations()["policy"]
+    assert torch.allclose(env.mirror_obs("policy", o[:1]), o[1:], atol=0.05)
+
+
+def test_gymnasium_env_passes_check_env() -> None:
+    import warnings
+
+    import gymnasium as gym
+    from gymnasium.utils.env_checker import check_env
+
+    import cassie_dash.tasks.gym  # noqa: F401  (registers CassieRun-v0)
+
+    env = gym.make("CassieRun-v0")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # unbounded Box warnings: observations are unbounded
+        check_env(env.unwrapped)
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (40,)
