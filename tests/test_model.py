@@ -442,3 +442,27 @@ def test_drop_from_nominal() -> None:
     assert not any(w.number for w in d.warning)
     assert min(z) < 0.5 < C.NOMINAL_PELVIS_HEIGHT  # pure PD cannot balance: it falls
     assert z[-1] > 0.1  # and lands on its pelvis collider, not through the floor
+
+
+@pytest.mark.parametrize("tsl", [True, False])
+def test_runtime_pd_gains(tsl: bool) -> None:
+    cfg = ModelConfig(torque_speed_limit=tsl, scene=False)
+    m = load_model(cfg)
+    nominal_gain = m.actuator_gainprm.copy()
+    kp0, kd0 = K.pd_gains(m)
+    np.testing.assert_allclose(np.stack([kp0, kd0]), np.stack([C.KP, C.KD]))
+    K.set_pd_gains(m, C.KP * 0.5, C.KD * 2.0)
+    np.testing.assert_allclose(K.pd_gains(m)[0], C.KP * 0.5)
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, 0)
+    d.ctrl[:] = C.NEUTRAL + 0.01
+    d.qvel[MV] = 0.05
+    mujoco.mj_forward(m, d)
+    np.testing.assert_allclose(d.actuator_force, 0.005 * C.KP - 0.1 * C.KD, atol=1e-9)
+    # per-world batch arrays (n, nu, 10) are written the same way
+    gain, bias = (
+        np.repeat(m.actuator_gainprm[None], 3, 0),
+        np.repeat(m.actuator_biasprm[None], 3, 0),
+    )
+    K.write_pd_gains(m.actuator_gaintype, gain, bias, np.ones((3, 1)) * C.KP, C.KD)
+    np.testing.assert_allclose(gain[1], nominal_gain)

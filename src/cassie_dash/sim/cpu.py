@@ -17,6 +17,7 @@ import numpy as np
 import torch
 
 from cassie_dash.model.constants import MOTOR_NAMES, PASSIVE_NAMES
+from cassie_dash.model.kinematics import pd_gains, write_pd_gains
 from cassie_dash.model.mjcf import ModelConfig, load_model
 from cassie_dash.sim.backend import SimState
 from cassie_dash.sim.randomize import check_names
@@ -60,10 +61,9 @@ class CpuSim:
             "body_ipos": m.body_ipos.copy(),
             "dof_damping": m.dof_damping.copy(),
             "jnt_stiffness": m.jnt_stiffness.copy(),
-            "actuator_gainprm": m.actuator_gainprm.copy(),
-            "actuator_biasprm": m.actuator_biasprm.copy(),
             "geom_solref": m.geom_solref.copy(),
         }
+        self._kp0, self._kd0 = pd_gains(m)
         self._warn_total = self.batch.warning[:, :, 0].sum(axis=1).copy()
         self._failed = np.zeros(num_worlds, dtype=bool)
 
@@ -138,17 +138,16 @@ class CpuSim:
             jids = [self.model.joint(n).id for n in SPRING_JOINTS]
             k[np.ix_(idx, jids)] = nom["jnt_stiffness"][jids][None] * p["spring_scale"]
         if any(n in p for n in ("kp_scale", "kd_scale", "torque_efficiency")):
+            # efficiency scales the PD output (kp and kd together); the torque limits stay
             ones = np.ones((idx.size, 10))
-            kp = p.get("kp_scale", ones)
-            kd = p.get("kd_scale", ones)
             eff = p.get("torque_efficiency", ones)
+            kp = self._kp0[None] * p.get("kp_scale", ones) * eff
+            kd = self._kd0[None] * p.get("kd_scale", ones) * eff
             gain = b.expand("actuator_gainprm")
             bias = b.expand("actuator_biasprm")
-            gain[idx] = nom["actuator_gainprm"][None]
-            bias[idx] = nom["actuator_biasprm"][None]
-            gain[idx, :, 0] *= kp * eff
-            bias[idx, :, 1] *= kp * eff
-            bias[idx, :, 2] *= kd * eff
+            g, bi = gain[idx].copy(), bias[idx].copy()
+            write_pd_gains(self.model.actuator_gaintype, g, bi, kp, kd)
+            gain[idx], bias[idx] = g, bi
         if "mass_scale" in p or "com_offset" in p:
             ms = p.get("mass_scale", np.ones((idx.size, self.model.nbody)))
             b.expand("body_mass")[idx] = nom["body_mass"][None] * ms

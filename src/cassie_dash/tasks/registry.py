@@ -7,6 +7,7 @@ from typing import Any
 
 from cassie_dash.tasks.env import CassieEnv, EnvConfig
 from cassie_dash.tasks.run import RunTask, RunTaskConfig
+from cassie_dash.tasks.stand import StandTask, StandTaskConfig
 
 
 @dataclass(frozen=True)
@@ -48,3 +49,4 @@ def make(name: str, cfg: EnvConfig | None = None, **kwargs: Any) -> CassieEnv:
 
 
 register(TaskSpec("run", RunTaskConfig, RunTask, "gait-conditioned running, 0-5 m/s"))
+register(TaskSpec("stand", StandTaskConfig, StandTask, "plant the feet and stand still"))

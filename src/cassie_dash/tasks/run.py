@@ -148,6 +148,12 @@ class RunTask(CassieEnv):
         self.fixed_commands = (speed.clone(), ratio.clone(), freq.clone())
         self.speed_cmd[:], self.ratio[:], self.freq[:] = self.fixed_commands
         self._update_swing()
+        if hasattr(self, "_state"):  # refresh the observation's command inputs
+            self._obs = self._observe(self._state)
+
+    def clear_commands(self) -> None:
+        """Return to sampled (training) commands."""
+        self.fixed_commands = None
 
     def _sample(self, ids: torch.Tensor) -> None:
         if self.fixed_commands is not None:

@@ -1,0 +1,95 @@
+"""Evaluation of a running policy: per commanded speed, the mean forward speed after a settle,
+its error, the fall fraction, and the cost of transport. One world per (speed, episode).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import torch
+
+from cassie_dash.analysis.rollout import ActorPolicy, cost_of_transport, eval_config, rollout
+from cassie_dash.gait import clock
+from cassie_dash.gait.schedule import GaitSchedule, HandTuned
+from cassie_dash.tasks.run import RunTask
+
+
+@dataclass(frozen=True)
+class SpeedResult:
+    """One row of the evaluation table."""
+
+    command: float
+    mean_speed: float
+    error: float
+    fell_fraction: float
+    cot: float
+    lateral_drift: float
+    """Mean |y| at the end [m]."""
+    clock_agreement: float
+    """Fraction of steps where each foot's contact matches the clock's stance (0.5 = chance)."""
+
+
+def evaluate_run(
+    policy: ActorPolicy,
+    speeds: list[float],
+    seconds: float = 10.0,
+    settle_s: float = 3.0,
+    ramp_s: float = 2.0,
+    episodes: int = 1,
+    dr: bool = False,
+    schedule: GaitSchedule | None = None,
+    ratio_delta: float = 0.0,
+    freq_delta: float = 0.0,
+    seed: int = 0,
+    nthread: int = 2,
+    progress: bool = False,
+) -> list[SpeedResult]:
+    """Evaluate at each speed (episodes worlds each); the mean speed is over (settle, end]."""
+    if not speeds:
+        raise ValueError("speeds: need at least one speed")
+    bad = [v for v in speeds if not 0.0 <= v <= 6.0]
+    if bad:
+        raise ValueError(f"speeds {bad}: allowed range [0, 6] m/s")
+    if seconds <= settle_s:
+        raise ValueError(f"seconds={seconds} must exceed settle_s={settle_s}")
+    schedule = schedule or HandTuned()
+    cmd = torch.tensor(speeds, dtype=torch.float32).repeat_interleave(episodes)
+    n = int(cmd.numel())
+    env = RunTask(eval_config(n, dr=dr, seed=seed, nthread=nthread))
+    ratio, freq = schedule(cmd)
+    ratio = (ratio + ratio_delta).clamp(*env.cfg.ratio_range)
+    freq = (freq + freq_delta).clamp(*env.cfg.freq_range)
+    steps = round(seconds / env.policy_dt)
+    tr = rollout(policy, env, cmd, ratio, freq, steps, ramp_s=ramp_s, progress=progress)
+    start = round(settle_s / env.policy_dt)
+    vx = tr.base_vel[start:, :, 0].mean(0)
+    cot = cost_of_transport(tr, start)
+    stance = 1.0 - clock.swing_indicator(
+        clock.foot_phases(tr.phase[start:].flatten()), ratio.repeat(steps - start)[:, None]
+    ).reshape(steps - start, n, 2)
+    contact = (tr.foot_force[start:, :, :, 2] > 30.0).float()
+    agree = ((stance > 0.5).float() == contact).float().mean((0, 2))
+    rows = []
+    for i, v in enumerate(speeds):
+        sl = slice(i * episodes, (i + 1) * episodes)
+        ok = ~tr.fell[sl]
+        mean_speed = float(vx[sl][ok].mean()) if ok.any() else float("nan")
+        rows.append(
+            SpeedResult(
+                command=float(v),
+                mean_speed=mean_speed,
+                error=abs(mean_speed - v) if ok.any() else float("nan"),
+                fell_fraction=float(tr.fell[sl].float().mean()),
+                cot=float(cot[sl][ok].mean()) if ok.any() else float("nan"),
+                lateral_drift=float(tr.base_pos[-1, sl, 1].abs().mean()),
+                clock_agreement=float(agree[sl].mean()),
+            )
+        )
+    return rows
+
+
+def as_dicts(rows: list[SpeedResult]) -> list[dict]:
+    return [
+        {k: (round(v, 4) if isinstance(v, float) else v) for k, v in asdict(r).items()}
+        for r in rows
+    ]
