@@ -244,6 +244,7 @@ class CassieEnv:
         for k, v in new.items():
             self.params[k][ids] = v
         self.sim.randomize(ids, new)
+        self._reset_task(ids)  # commands first: a start state may depend on them
         qpos, qvel = self._start_state(ids)
         self.sim.reset(ids, qpos, qvel, self.neutral.expand(n, 10))
         off = rc.encoder_offset if rc.enabled else 0.0
@@ -253,7 +254,6 @@ class CassieEnv:
         self.last_action[ids] = 0.0
         self.prev_base_vel[ids] = qvel[:, 0:3]
         self.ep_return[ids] = 0.0
-        self._reset_task(ids)
 
     def _make_state(self, sim_state: SimState) -> TaskState:
         phase, ratio, freq, speed, swing = self._gait()

@@ -179,6 +179,11 @@ class RunTask(CassieEnv):
             qpos[:, j] += 0.05 * (2 * torch.rand(n, generator=self.gen) - 1)
         yaw = 0.1 * (2 * torch.rand(n, generator=self.gen) - 1)
         qpos[:, 3:7] = yaw_quat(yaw)
+        # some worlds start already moving forward at a fraction of their command
+        moving = torch.rand(n, generator=self.gen) < self.cfg.init_speed_prob
+        v0 = self.speed_cmd[ids] * torch.rand(n, generator=self.gen) * moving
+        qvel[:, 0] = v0 * torch.cos(yaw)
+        qvel[:, 1] = v0 * torch.sin(yaw)
         return qpos, qvel
 
     def _reset_task(self, ids: torch.Tensor) -> None:
@@ -230,6 +235,15 @@ class RunTask(CassieEnv):
         log["/metrics/forward_speed"] = st.base_vel_h[:, 0].mean()
         log["/metrics/speed_max"] = torch.tensor(self.speed_max)
         log["/metrics/nonfinite_rewards"] = torch.tensor(float(self.manager.nonfinite_count))
+
+    def task_state(self) -> dict:
+        """Training progress to checkpoint (JSON-able): the curriculum level."""
+        return {"speed_max": self.speed_max, "curriculum_score": self.curriculum_score}
+
+    def load_task_state(self, state: dict) -> None:
+        """Restore `task_state()` after a resume."""
+        self.speed_max = float(state.get("speed_max", self.speed_max))
+        self.curriculum_score = float(state.get("curriculum_score", 0.0))
 
     def _log_episode_end(self, ids: torch.Tensor, log: dict) -> None:
         steps = self.episode_length_buf[ids].clamp(min=1).float()

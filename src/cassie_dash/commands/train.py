@@ -1,0 +1,157 @@
+"""`cassie-dash train run|stand` and `cassie-dash bench train`."""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import tyro
+
+from cassie_dash.cli import _table, command, emit_json
+from cassie_dash.learn.config import PPOConfig, TrainConfig
+from cassie_dash.model.mjcf import ModelConfig
+from cassie_dash.tasks import registry
+from cassie_dash.tasks.run import RunTaskConfig
+from cassie_dash.tasks.stand import StandTaskConfig
+
+
+def campaign_ppo() -> PPOConfig:
+    """PPO settings of the running campaign (see docs/TRAINING.md for why)."""
+    return PPOConfig(
+        init_std=0.25,
+        desired_kl=0.02,
+        gamma=0.98,
+        critic_rnn_hidden_dim=0,  # privileged MLP critic: ~10 % cheaper update, same inputs
+        mirror_coef=0.5,
+        save_interval=25,
+    )
+
+
+def training_model() -> ModelConfig:
+    """Physics for training: 1 kHz (25 substeps per 40 Hz step), half the cost of 2 kHz."""
+    return ModelConfig(timestep=0.001)
+
+
+@dataclass
+class TrainRunArgs:
+    """Train the running policy (PPO + LSTM, mirror loss)."""
+
+    envs: int = 128
+    """Parallel worlds (overrides task.num_envs)."""
+    samples: int = 20_000_000
+    """Sample budget (policy steps summed over worlds), counted across resumes."""
+    out: str = "runs/train-run"
+    """Run folder: checkpoints, latest.pt, metrics.csv, tb/."""
+    resume: str | None = None
+    """Checkpoint to resume from (model, optimizer, normalizer, counters, RNG, curriculum)."""
+    seed: int = 0
+    """Seed of the task and of the learner."""
+    threads: int = 2
+    """Simulator threads and torch threads."""
+    overwrite: bool = False
+    """Allow a fresh run into an existing run folder."""
+    task: RunTaskConfig = field(
+        default_factory=lambda: RunTaskConfig(substeps=25, model=training_model())
+    )
+    """Task config; any field can be overridden, e.g. --task.speed-range 0 3."""
+    ppo: PPOConfig = field(default_factory=campaign_ppo)
+    """PPO config, e.g. --ppo.learning-rate 1e-4."""
+
+
+@dataclass
+class TrainStandArgs:
+    """Train the standing policy."""
+
+    envs: int = 64
+    """Parallel worlds."""
+    samples: int = 5_000_000
+    """Sample budget."""
+    out: str = "runs/train-stand"
+    """Run folder."""
+    resume: str | None = None
+    """Checkpoint to resume from."""
+    seed: int = 0
+    """Seed."""
+    threads: int = 2
+    """Simulator and torch threads."""
+    overwrite: bool = False
+    """Allow a fresh run into an existing run folder."""
+    task: StandTaskConfig = field(
+        default_factory=lambda: StandTaskConfig(
+            substeps=25, model=training_model(), pose_library="policies/poses.npz"
+        )
+    )
+    """Task config."""
+    ppo: PPOConfig = field(default_factory=campaign_ppo)
+    """PPO config."""
+
+
+def _train(name: str, args: TrainRunArgs | TrainStandArgs) -> int:
+    from cassie_dash.learn.runner import Runner
+
+    task_cfg = replace(args.task, num_envs=args.envs, nthread=args.threads, seed=args.seed)
+    if isinstance(task_cfg, StandTaskConfig) and task_cfg.pose_library:
+        if not Path(task_cfg.pose_library).exists():
+            print(f"pose library {task_cfg.pose_library} missing: nominal starts only")
+            task_cfg = replace(task_cfg, pose_library=None)
+    env = registry.make(name, task_cfg)
+    ppo = replace(args.ppo, seed=args.seed)
+    train = TrainConfig(
+        task=name,
+        num_envs=args.envs,
+        samples=args.samples,
+        out_dir=args.out,
+        resume=args.resume,
+        overwrite=args.overwrite,
+        num_threads=args.threads,
+    )
+    runner = Runner(env, ppo, train, obs_layout=env.obs_layout())
+    out = runner.learn()
+    print(
+        f"iteration {out['iteration']}  samples {out['samples']}  "
+        f"wall {out['wall_s']:.0f} s  checkpoint {out['checkpoint']}"
+    )
+    if out.get("interrupted"):
+        return 128 + int(out.get("signal") or 2)
+    return 0
+
+
+@command("train run")
+def train_run_cmd(argv: list[str], prog: str) -> int:
+    return _train("run", tyro.cli(TrainRunArgs, args=argv, prog=prog))
+
+
+@command("train stand")
+def train_stand_cmd(argv: list[str], prog: str) -> int:
+    return _train("stand", tyro.cli(TrainStandArgs, args=argv, prog=prog))
+
+
+@dataclass
+class BenchTrainArgs:
+    """Whole-loop samples/s (collection + update) vs the task alone, same run."""
+
+    quick: bool = False
+    """Few iterations."""
+    json: bool = False
+    """Print one JSON object as the last line."""
+    envs: int = 64
+    """Parallel worlds."""
+
+
+@command("bench train")
+def bench_train_cmd(argv: list[str], prog: str) -> int:
+    args = tyro.cli(BenchTrainArgs, args=argv, prog=prog)
+    from cassie_dash.learn.bench import bench_train
+
+    def make_env():
+        cfg = RunTaskConfig(num_envs=args.envs, substeps=25, model=training_model())
+        return registry.make("run", cfg)
+
+    row = bench_train(make_env, campaign_ppo(), iterations=3 if args.quick else 10)
+    flat = {k: (round(v, 4) if isinstance(v, float) else v) for k, v in row.items()}
+    _table([flat])
+    if args.json:
+        emit_json(flat)
+    sys.stdout.flush()
+    return 0

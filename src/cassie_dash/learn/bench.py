@@ -1,0 +1,106 @@
+"""Training-loop throughput: whole loop vs env-only rates, and where the time goes."""
+
+from __future__ import annotations
+
+import tempfile
+from collections.abc import Callable
+from time import perf_counter
+from typing import Any
+
+import torch
+from rsl_rl.env import VecEnv
+
+from cassie_dash.learn.config import PPOConfig, TrainConfig
+from cassie_dash.learn.runner import Runner
+
+
+def bench_train(
+    make_env: Callable[[], VecEnv],
+    cfg: PPOConfig | None = None,
+    iterations: int = 5,
+    warmup: int = 1,
+    seed: int = 0,
+) -> dict[str, Any]:
+    """Measure one env three ways in the same process.
+
+    1. ``train``: full PPO iterations (rollout with sampling + storage, then update).
+    2. ``env_policy``: the same number of steps with deterministic actor inference only.
+    3. ``env_random``: the same number of steps with random Gaussian actions (std ``init_std``).
+
+    Args:
+        make_env: Builds the env (called once).
+        cfg: PPO config (defaults to ``PPOConfig()``).
+        iterations: Timed iterations per mode (each ``num_steps_per_env`` steps).
+        warmup: Untimed training iterations first.
+        seed: Seed of the random-action generator.
+
+    Returns:
+        Flat dict: samples/s per mode, per-iteration seconds of env step / policy inference /
+        update, and the setup (worlds, steps, threads).
+    """
+    cfg = cfg or PPOConfig()
+    env = make_env()
+    with tempfile.TemporaryDirectory() as tmp:
+        runner = Runner(env, cfg, TrainConfig(num_envs=env.num_envs, out_dir=tmp, progress=False))
+    n, steps = env.num_envs, cfg.num_steps_per_env
+    per_iter = n * steps
+    runner.alg.train_mode()
+    for _ in range(warmup):
+        runner.train_iteration()
+
+    totals = {"collect_s": 0.0, "env_s": 0.0, "policy_s": 0.0, "update_s": 0.0}
+    t0 = perf_counter()
+    for _ in range(iterations):
+        timing = runner.train_iteration()
+        assert timing is not None
+        for k in totals:
+            totals[k] += timing[k]
+    train_s = perf_counter() - t0
+
+    # env + deterministic inference, no storage/update
+    actor = runner.alg.get_policy()
+    actor.reset()
+    obs = env.get_observations().to(runner.device)
+    inf_env_s = inf_pol_s = 0.0
+    with torch.inference_mode():
+        for _ in range(iterations * steps):
+            tp = perf_counter()
+            actions = actor(obs)
+            te = perf_counter()
+            obs, _, dones, _ = env.step(actions.to(env.device))
+            tn = perf_counter()
+            obs, dones = obs.to(runner.device), dones.to(runner.device)
+            actor.reset(dones)
+            inf_pol_s += te - tp + perf_counter() - tn
+            inf_env_s += tn - te
+
+    # env + random actions
+    gen = torch.Generator(device=env.device).manual_seed(seed)
+    rnd_env_s = 0.0
+    with torch.inference_mode():
+        for _ in range(iterations * steps):
+            actions = cfg.init_std * torch.randn(
+                n, env.num_actions, generator=gen, device=env.device
+            )
+            te = perf_counter()
+            env.step(actions)
+            rnd_env_s += perf_counter() - te
+
+    samples = iterations * per_iter
+    return {
+        "num_envs": n,
+        "num_steps_per_env": steps,
+        "iterations": iterations,
+        "torch_threads": torch.get_num_threads(),
+        "train_samples_per_s": samples / train_s,
+        "env_policy_samples_per_s": samples / (inf_env_s + inf_pol_s),
+        "env_random_samples_per_s": samples / rnd_env_s,
+        "train_iteration_s": train_s / iterations,
+        "train_env_step_s": totals["env_s"] / iterations,
+        "train_policy_s": totals["policy_s"] / iterations,
+        "train_update_s": totals["update_s"] / iterations,
+        "train_other_s": (train_s - sum(totals[k] for k in ("collect_s", "update_s"))) / iterations,
+        "inference_env_step_s": inf_env_s / iterations,
+        "inference_policy_s": inf_pol_s / iterations,
+        "random_env_step_s": rnd_env_s / iterations,
+    }

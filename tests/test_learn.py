@@ -1,0 +1,290 @@
+"""Training-loop tests on a tiny mirror-symmetric toy env (no dependency on the real task)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import signal
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from rsl_rl.env import VecEnv
+from tensordict import TensorDict
+
+from cassie_dash.learn.bench import bench_train
+from cassie_dash.learn.checkpoint import load_checkpoint
+from cassie_dash.learn.config import PPOConfig, TrainConfig, to_rsl_rl
+from cassie_dash.learn.export import OnnxPolicy
+from cassie_dash.learn.policy import Policy, export_policy
+from cassie_dash.learn.runner import Runner
+
+
+@dataclass
+class ReachCfg:
+    """Toy env config."""
+
+    num_envs: int = 8
+    act_dim: int = 2
+    obs_dim: int = 4
+    max_episode_length: int = 16
+    dt: float = 0.1
+    seed: int = 0
+
+
+class ReachEnv(VecEnv):
+    """Batched point mass steering towards a random target.
+
+    Observation feature ``i`` is an odd function of coordinate ``i % act_dim`` (error, velocity,
+    then sin(k * error)), so mirroring = negating odd coordinates in obs and actions (y -> -y).
+    """
+
+    def __init__(self, cfg: ReachCfg | None = None, on_step: Callable[[int], None] | None = None):
+        self.cfg = cfg or ReachCfg()
+        self.num_envs = self.cfg.num_envs
+        self.num_actions = self.cfg.act_dim
+        self.max_episode_length = self.cfg.max_episode_length
+        self.device = "cpu"
+        self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long)
+        self.gen = torch.Generator().manual_seed(self.cfg.seed)
+        self.on_step = on_step
+        self.steps = 0
+        a = self.cfg.act_dim
+        self.pos = torch.zeros(self.num_envs, a)
+        self.vel = torch.zeros(self.num_envs, a)
+        self.target = torch.zeros(self.num_envs, a)
+        coord = torch.arange(self.cfg.obs_dim) % a
+        self.obs_sign = torch.where(coord % 2 == 1, -1.0, 1.0)
+        self.act_sign = torch.where(torch.arange(a) % 2 == 1, -1.0, 1.0)
+        self._reset(torch.ones(self.num_envs, dtype=torch.bool))
+
+    def _reset(self, mask: torch.Tensor) -> None:
+        n = int(mask.sum())
+        self.pos[mask] = 0.0
+        self.vel[mask] = 0.0
+        self.target[mask] = torch.rand(n, self.num_actions, generator=self.gen) * 2 - 1
+        self.episode_length_buf[mask] = 0
+
+    def _policy_obs(self) -> torch.Tensor:
+        err = self.pos - self.target
+        feats = [err, self.vel]
+        k = 1
+        while sum(f.shape[1] for f in feats) < self.cfg.obs_dim:
+            feats.append(torch.sin(k * err))
+            k += 1
+        return torch.cat(feats, dim=1)[:, : self.cfg.obs_dim]
+
+    def get_observations(self) -> TensorDict:
+        policy = self._policy_obs()
+        phase = (self.episode_length_buf.float() / self.max_episode_length).unsqueeze(1)
+        critic = torch.cat([policy, self.target, phase], dim=1)
+        return TensorDict({"policy": policy, "critic": critic}, batch_size=[self.num_envs])
+
+    def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        self.steps += 1
+        if self.on_step is not None:
+            self.on_step(self.steps)
+        a = actions.clamp(-1.0, 1.0)
+        self.vel = 0.8 * self.vel + self.cfg.dt * 5.0 * a
+        self.pos = self.pos + self.cfg.dt * self.vel
+        dist = (self.pos - self.target).norm(dim=1)
+        reward = 1.0 - dist - 0.01 * a.square().sum(dim=1)
+        self.episode_length_buf += 1
+        fell = dist > 2.5
+        time_out = self.episode_length_buf >= self.max_episode_length
+        dones = fell | time_out
+        extras = {
+            "time_outs": time_out,
+            "log": {
+                "/metrics/speed_error": self.vel.norm(dim=1).mean(),
+                "/metrics/fall_rate": float(fell.float().mean()),
+                "/reward/dist": -dist,
+            },
+        }
+        self._reset(dones)
+        return self.get_observations(), reward, dones, extras
+
+    def mirror_obs(self, group: str, obs: torch.Tensor) -> torch.Tensor:
+        assert group == "policy"
+        return obs * self.obs_sign.to(obs.device)
+
+    def mirror_actions(self, actions: torch.Tensor) -> torch.Tensor:
+        return actions * self.act_sign.to(actions.device)
+
+
+def small_ppo(**kw) -> PPOConfig:
+    base = dict(
+        actor_rnn_hidden_dim=16,
+        actor_hidden_dims=(32,),
+        critic_rnn_hidden_dim=16,
+        critic_hidden_dims=(32,),
+        init_std=0.5,
+        num_steps_per_env=8,
+        num_learning_epochs=2,
+        num_mini_batches=2,
+        save_interval=2,
+        seed=3,
+    )
+    return PPOConfig(**(base | kw))
+
+
+def train_cfg(out: Path, samples: int, **kw) -> TrainConfig:
+    return TrainConfig(num_envs=8, samples=samples, out_dir=str(out), progress=False, **kw)
+
+
+def read_csv(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+LAYOUT = [("err", 2), ("vel", 2)]
+
+
+def test_rsl_rl_config_mapping() -> None:
+    d = to_rsl_rl(PPOConfig())
+    assert d["actor"]["class_name"] == "rsl_rl.models:RNNModel"
+    assert d["actor"]["rnn_type"] == "lstm" and d["actor"]["rnn_hidden_dim"] == 128
+    assert d["actor"]["distribution_cfg"]["init_std"] == pytest.approx(0.13)
+    assert d["algorithm"]["class_name"].endswith(":MirrorPPO")
+    assert d["algorithm"]["symmetry_cfg"] is None
+    assert d["obs_groups"] == {"actor": ["policy"], "critic": ["critic"]}
+    json.dumps(d)  # stored as JSON in checkpoints
+    with pytest.raises(ValueError, match="must divide"):
+        PPOConfig(num_mini_batches=3).validate(64)
+
+
+def test_train_checkpoint_resume(tmp_path: Path) -> None:
+    ppo = small_ppo()
+    per_it = 8 * ppo.num_steps_per_env
+    runner = Runner(ReachEnv(), ppo, train_cfg(tmp_path, 3 * per_it), obs_layout=LAYOUT)
+    summary = runner.learn()
+    assert summary["iteration"] == 3 and summary["samples"] == 3 * per_it
+    assert not summary["interrupted"]
+
+    rows = read_csv(tmp_path / "metrics.csv")
+    assert [int(r["iteration"]) for r in rows] == [1, 2, 3]
+    for r in rows:
+        for k in ("loss_value", "loss_surrogate", "loss_entropy", "loss_mirror", "speed_error"):
+            assert math.isfinite(float(r[k])), k
+        assert float(r["fall_rate"]) >= 0.0
+    assert (tmp_path / "model_000002.pt").is_file() and (tmp_path / "model_000003.pt").is_file()
+    latest = tmp_path / "latest.pt"
+    assert latest.resolve().name == "model_000003.pt"
+    assert any((tmp_path / "tb").iterdir())
+
+    ckpt = load_checkpoint(latest)
+    assert torch.equal(ckpt["rng"]["torch"], torch.get_rng_state())
+    resumed = Runner(ReachEnv(), ppo, train_cfg(tmp_path, 4 * per_it, resume=str(latest)))
+    assert resumed.iteration == 3 and resumed.samples == 3 * per_it
+    assert resumed.wall_s == pytest.approx(summary["wall_s"])
+    for key, value in ckpt["actor_state_dict"].items():
+        assert torch.equal(resumed.alg.get_policy().state_dict()[key], value), key
+        assert torch.equal(runner.alg.get_policy().state_dict()[key], value), key
+    for key, value in ckpt["critic_state_dict"].items():
+        assert torch.equal(resumed.alg.critic.state_dict()[key], value), key
+    assert resumed.alg.learning_rate == pytest.approx(runner.alg.learning_rate)
+    assert torch.equal(torch.get_rng_state(), ckpt["rng"]["torch"])
+
+    summary = resumed.learn()
+    assert summary["iteration"] == 4
+    rows = read_csv(tmp_path / "metrics.csv")
+    assert [int(r["iteration"]) for r in rows] == [1, 2, 3, 4]
+    assert latest.resolve().name == "model_000004.pt"
+
+    with pytest.raises(FileExistsError):
+        Runner(ReachEnv(), ppo, train_cfg(tmp_path, per_it)).learn()
+
+
+def test_corrupt_checkpoint_is_a_clear_error(tmp_path: Path) -> None:
+    ppo = small_ppo()
+    runner = Runner(ReachEnv(), ppo, train_cfg(tmp_path / "run", 8 * ppo.num_steps_per_env))
+    path = runner.save(tmp_path / "good.pt")
+    data = path.read_bytes()
+    bad = tmp_path / "truncated.pt"
+    bad.write_bytes(data[: len(data) // 2])
+    junk = tmp_path / "junk.pt"
+    junk.write_bytes(b"not a checkpoint")
+    for p in (bad, junk):
+        with pytest.raises(ValueError, match=p.name):
+            load_checkpoint(p)
+        with pytest.raises(ValueError, match=p.name):
+            Runner(ReachEnv(), ppo, train_cfg(tmp_path / "r2", 64, resume=str(p)))
+        with pytest.raises(ValueError, match=p.name):
+            Policy.load(p)
+    torch.save({"format": "cassie_dash.checkpoint/1"}, tmp_path / "partial.pt")
+    with pytest.raises(ValueError, match="missing keys"):
+        load_checkpoint(tmp_path / "partial.pt")
+
+
+def test_sigterm_saves_and_exits(tmp_path: Path) -> None:
+    ppo = small_ppo(save_interval=100)
+    steps = ppo.num_steps_per_env
+
+    def kill_mid_rollout(step: int) -> None:
+        if step == 2 * steps + 3:  # in the 3rd rollout
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    runner = Runner(ReachEnv(on_step=kill_mid_rollout), ppo, train_cfg(tmp_path, 10**9))
+    summary = runner.learn()
+    assert summary["interrupted"] and summary["signal"] == "SIGTERM"
+    assert summary["iteration"] == 2
+    assert load_checkpoint(tmp_path / "latest.pt")["iteration"] == 2
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+
+
+def test_export_policy_folder(tmp_path: Path) -> None:
+    ppo = small_ppo(actor_rnn_hidden_dim=128, actor_hidden_dims=(128, 128))
+    runner = Runner(ReachEnv(), ppo, train_cfg(tmp_path / "run", 8 * ppo.num_steps_per_env))
+    runner.learn()
+    ckpt = tmp_path / "run" / "latest.pt"
+    out = export_policy(ckpt, tmp_path / "pol", LAYOUT, {"note": "toy"})
+    assert (out / "policy.pt").stat().st_size < 2 * 1024 * 1024
+    assert (out / "policy.onnx").is_file()
+    meta = json.loads((out / "meta.json").read_text())
+    assert meta["obs_layout"] == [{"name": "err", "dim": 2}, {"name": "vel", "dim": 2}]
+    assert meta["action_dim"] == 2 and meta["samples"] == runner.samples and meta["note"] == "toy"
+    assert "eval" in meta and "git_commit" in meta and meta["config"]["ppo"]["seed"] == 3
+
+    obs = torch.randn(5, 16, 4, generator=torch.Generator().manual_seed(1))
+    a, b = Policy.load(out), Policy.load(ckpt)
+    for t in range(16):
+        torch.testing.assert_close(a.act(obs[:, t]), b.act(obs[:, t]), rtol=0, atol=0)
+    # eager Policy == rsl_rl actor in deterministic mode
+    actor = runner.alg.get_policy().eval()
+    actor.reset()
+    c = Policy.load(out)
+    with torch.inference_mode():
+        for t in range(16):
+            ref = actor(TensorDict({"policy": obs[:, t]}, batch_size=[5]))
+            torch.testing.assert_close(c.act(obs[:, t]), ref, rtol=1e-5, atol=1e-6)
+
+    # ONNX (normalizer folded) == eager, with the trained normalizer statistics
+    onnx_policy, d = OnnxPolicy(out / "policy.onnx"), Policy.load(out)
+    for t in range(16):
+        np.testing.assert_allclose(onnx_policy.act(obs[:, t].numpy()), d.act(obs[:, t]), atol=1e-5)
+
+    with pytest.raises(ValueError, match="takes 4 observations"):
+        Policy.load(out, obs_dim=5)
+    with pytest.raises(ValueError, match="sums to 3"):
+        export_policy(ckpt, tmp_path / "bad", [("err", 2), ("vel", 1)], onnx=False)
+    meta["obs_layout"] = [{"name": "err", "dim": 3}]
+    meta["obs_dim"] = 3
+    (out / "meta.json").write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match="obs_dim=3"):
+        Policy.load(out)
+    with pytest.raises(ValueError, match=r"shape \(N, 4\)"):
+        a.act(torch.zeros(5, 3))
+
+
+def test_bench_train_reports_rates() -> None:
+    ppo = small_ppo()
+    out = bench_train(lambda: ReachEnv(), ppo, iterations=1)
+    for key in ("train_samples_per_s", "env_policy_samples_per_s", "env_random_samples_per_s"):
+        assert out[key] > 0
+    assert out["train_update_s"] > 0 and out["train_env_step_s"] > 0
+    assert out["env_random_samples_per_s"] > out["train_samples_per_s"]

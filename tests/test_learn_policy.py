@@ -1,0 +1,93 @@
+"""Policy inference API and ONNX parity (random weights, non-trivial normalizer)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from cassie_dash.learn.export import OnnxPolicy, export_onnx
+from cassie_dash.learn.policy import Policy, PolicyNet
+
+OBS, ACT = 45, 10
+
+
+def random_policy(layers: int = 1, hidden: int = 128, seed: int = 0) -> Policy:
+    torch.manual_seed(seed)
+    net = PolicyNet(OBS, ACT, hidden, layers, (128, 64))
+    with torch.no_grad():
+        net.obs_mean.copy_(torch.randn(OBS))
+        net.obs_std.copy_(torch.rand(OBS) * 2 + 0.05)
+    return Policy(net, {"obs_dim": OBS})
+
+
+def test_reset_mask_zeroes_only_finished_worlds() -> None:
+    policy = random_policy()
+    fresh = random_policy()
+    g = torch.Generator().manual_seed(0)
+    obs = torch.randn(4, OBS, generator=g)
+    for _ in range(5):
+        policy.act(obs)
+    h_before, c_before = (s.clone() for s in policy.state)  # type: ignore[union-attr]
+    mask = torch.tensor([True, False, True, False])
+    policy.reset(mask)
+    h, c = policy.state  # type: ignore[misc]
+    assert torch.all(h[:, mask] == 0) and torch.all(c[:, mask] == 0)
+    assert torch.equal(h[:, ~mask], h_before[:, ~mask]) and torch.equal(
+        c[:, ~mask], c_before[:, ~mask]
+    )
+    # a reset world acts like a brand-new policy
+    new_obs = torch.randn(4, OBS, generator=g)
+    torch.testing.assert_close(policy.act(new_obs)[mask], fresh.act(new_obs)[mask])
+    # full reset forgets the batch size
+    policy.reset()
+    assert policy.state is None
+    assert policy.act(torch.zeros(2, OBS)).shape == (2, ACT)
+    with pytest.raises(ValueError, match="batch size changed"):
+        policy.act(torch.zeros(3, OBS))
+
+
+def test_act_is_deterministic_and_stateful() -> None:
+    a, b = random_policy(), random_policy()
+    obs = torch.randn(3, OBS)
+    first = a.act(obs)
+    torch.testing.assert_close(first, b.act(obs), rtol=0, atol=0)
+    assert not torch.allclose(a.act(obs), first)  # memory changes the answer
+
+
+def test_save_load_roundtrip_is_small(tmp_path: Path) -> None:
+    policy = random_policy(layers=2)
+    out = policy.save(tmp_path / "pol")
+    assert (out / "policy.pt").stat().st_size < 2 * 1024 * 1024
+    loaded = Policy.load(out)
+    obs = torch.randn(7, OBS)
+    for _ in range(3):
+        torch.testing.assert_close(loaded.act(obs), policy.act(obs), rtol=0, atol=0)
+
+
+@pytest.mark.parametrize("layers", [1, 2])
+def test_onnx_matches_eager_for_100_steps(tmp_path: Path, layers: int) -> None:
+    policy = random_policy(layers=layers, hidden=128 if layers == 1 else 32)
+    path = export_onnx(policy, tmp_path / "policy.onnx")
+    onnx_policy = OnnxPolicy(path)
+    g = torch.Generator().manual_seed(1)
+    n = 5
+    max_err = 0.0
+    for t in range(100):
+        obs = torch.randn(n, OBS, generator=g) * 2.0
+        eager = policy.act(obs).numpy()
+        ort = onnx_policy.act(obs.numpy())
+        max_err = max(max_err, float(np.abs(eager - ort).max()))
+        np.testing.assert_allclose(ort, eager, rtol=0, atol=1e-5, err_msg=f"step {t}")
+        if t % 17 == 16:  # worlds finishing episodes
+            mask = (torch.rand(n, generator=g) < 0.5).numpy()
+            policy.reset(torch.from_numpy(mask))
+            onnx_policy.reset(mask)
+    h, c = policy.state  # type: ignore[misc]
+    np.testing.assert_allclose(onnx_policy._h, h.numpy(), atol=1e-5)
+    np.testing.assert_allclose(onnx_policy._c, c.numpy(), atol=1e-5)
+    # batch size is dynamic
+    single = OnnxPolicy(path)
+    assert single.act(np.zeros((1, OBS), np.float32)).shape == (1, ACT)
