@@ -4,6 +4,7 @@ its error, the fall fraction, and the cost of transport. One world per (speed, e
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import torch
@@ -11,6 +12,7 @@ import torch
 from cassie_dash.analysis.rollout import ActorPolicy, cost_of_transport, eval_config, rollout
 from cassie_dash.gait import clock
 from cassie_dash.gait.schedule import GaitSchedule, HandTuned
+from cassie_dash.model.mjcf import ModelConfig
 from cassie_dash.tasks.run import RunTask
 
 
@@ -20,7 +22,9 @@ class SpeedResult:
 
     command: float
     mean_speed: float
+    """Mean forward speed over the alive steps after the settle [m/s] (NaN if none)."""
     error: float
+    """|mean_speed - command| [m/s]."""
     fell_fraction: float
     cot: float
     lateral_drift: float
@@ -40,6 +44,7 @@ def evaluate_run(
     schedule: GaitSchedule | None = None,
     ratio_delta: float = 0.0,
     freq_delta: float = 0.0,
+    physics_dt: float = 0.0005,
     seed: int = 0,
     nthread: int = 2,
     progress: bool = False,
@@ -55,14 +60,18 @@ def evaluate_run(
     schedule = schedule or HandTuned()
     cmd = torch.tensor(speeds, dtype=torch.float32).repeat_interleave(episodes)
     n = int(cmd.numel())
-    env = RunTask(eval_config(n, dr=dr, seed=seed, nthread=nthread))
+    substeps = round(0.025 / physics_dt)
+    model = ModelConfig(timestep=physics_dt)
+    env = RunTask(eval_config(n, dr=dr, seed=seed, nthread=nthread, substeps=substeps, model=model))
     ratio, freq = schedule(cmd)
     ratio = (ratio + ratio_delta).clamp(*env.cfg.ratio_range)
     freq = (freq + freq_delta).clamp(*env.cfg.freq_range)
     steps = round(seconds / env.policy_dt)
     tr = rollout(policy, env, cmd, ratio, freq, steps, ramp_s=ramp_s, progress=progress)
     start = round(settle_s / env.policy_dt)
-    vx = tr.base_vel[start:, :, 0].mean(0)
+    # mean forward speed over each world's alive steps after the settle (NaN if none)
+    alive = tr.alive[start:].float()
+    vx = (tr.base_vel[start:, :, 0] * alive).sum(0) / alive.sum(0)
     cot = cost_of_transport(tr, start)
     stance = 1.0 - clock.swing_indicator(
         clock.foot_phases(tr.phase[start:].flatten()), ratio.repeat(steps - start)[:, None]
@@ -73,12 +82,12 @@ def evaluate_run(
     for i, v in enumerate(speeds):
         sl = slice(i * episodes, (i + 1) * episodes)
         ok = ~tr.fell[sl]
-        mean_speed = float(vx[sl][ok].mean()) if ok.any() else float("nan")
+        mean_speed = float(vx[sl].nanmean())
         rows.append(
             SpeedResult(
                 command=float(v),
                 mean_speed=mean_speed,
-                error=abs(mean_speed - v) if ok.any() else float("nan"),
+                error=abs(mean_speed - v),
                 fell_fraction=float(tr.fell[sl].float().mean()),
                 cot=float(cot[sl][ok].mean()) if ok.any() else float("nan"),
                 lateral_drift=float(tr.base_pos[-1, sl, 1].abs().mean()),
@@ -89,7 +98,11 @@ def evaluate_run(
 
 
 def as_dicts(rows: list[SpeedResult]) -> list[dict]:
-    return [
-        {k: (round(v, 4) if isinstance(v, float) else v) for k, v in asdict(r).items()}
-        for r in rows
-    ]
+    """Rows as JSON-able dicts (rounded; NaN -> None, so the JSON stays valid)."""
+
+    def clean(v: object) -> object:
+        if isinstance(v, float):
+            return None if math.isnan(v) else round(v, 4)
+        return v
+
+    return [{k: clean(v) for k, v in asdict(r).items()} for r in rows]

@@ -91,10 +91,10 @@ def _train(name: str, args: TrainRunArgs | TrainStandArgs) -> int:
     from cassie_dash.learn.runner import Runner
 
     task_cfg = replace(args.task, num_envs=args.envs, nthread=args.threads, seed=args.seed)
-    if isinstance(task_cfg, StandTaskConfig) and task_cfg.pose_library:
-        if not Path(task_cfg.pose_library).exists():
-            print(f"pose library {task_cfg.pose_library} missing: nominal starts only")
-            task_cfg = replace(task_cfg, pose_library=None)
+    lib = getattr(task_cfg, "pose_library", None)
+    if lib and not Path(lib).exists():
+        print(f"pose library {lib} missing: nominal starts only")
+        task_cfg = replace(task_cfg, pose_library=None)
     env = registry.make(name, task_cfg)
     ppo = replace(args.ppo, seed=args.seed)
     train = TrainConfig(
