@@ -51,7 +51,7 @@ def bench_sim_cmd(argv: list[str], prog: str) -> int:
     from cassie_dash.sim.bench import bench_sim
 
     if args.quick:
-        rows = bench_sim(ns=(1, 16, 64), threads=(1, 2), seconds=0.25, repeats=1)
+        rows = bench_sim(ns=(1, 16, 64), threads=(1, 2), seconds=0.25, repeats=3)
     else:
         rows = bench_sim(ns=(1, 16, 64, 256), threads=(1, 2), seconds=1.0, repeats=2)
     _table(rows)

@@ -78,3 +78,81 @@ def eval_run_cmd(argv: list[str], prog: str) -> int:
     if args.json:
         emit_json({"policy": args.policy, "schedule": args.schedule, "speeds": table})
     return 0
+
+
+@dataclass
+class EvalStandArgs:
+    """Standing success from pose-library states at a foot-apex phase and at random phases."""
+
+    policy: str = "policies/stand"
+    """Standing policy folder or checkpoint."""
+    library: str = "policies/poses.npz"
+    """Pose library of the running policy's states."""
+    phases: str = "policies/run/phases.json"
+    """Start/apex phases of the running policy (for the apex-phase starts)."""
+    trials: int = 50
+    """Trials per start kind."""
+    nominal_seconds: float = 30.0
+    """How long the static nominal pose must be held [s]."""
+    dr: bool = False
+    """Dynamics randomization and sensor noise on."""
+    seed: int = 0
+    """Seed of the start-state draw."""
+    json: bool = False
+    """Print one JSON object as the last line."""
+
+
+@command("eval stand")
+def eval_stand_cmd(argv: list[str], prog: str) -> int:
+    args = tyro.cli(EvalStandArgs, args=argv, prog=prog)
+    import json
+    from pathlib import Path
+
+    import torch
+
+    from cassie_dash.analysis.stand_eval import StandCriteria, run_stand_trials, select_starts
+    from cassie_dash.learn.policy import Policy
+    from cassie_dash.model.constants import NOMINAL_QPOS
+    from cassie_dash.tasks.stand import load_pose_library
+
+    for p in (args.policy, args.library):
+        if not Path(p).exists():
+            print(f"error: {p} not found")
+            return 2
+    if args.trials < 1:
+        print(f"error: --trials {args.trials}: need at least 1")
+        return 2
+    policy = Policy.load(args.policy)
+    lib = load_pose_library(args.library)
+    apex = None
+    if Path(args.phases).exists():
+        apex = tuple(json.loads(Path(args.phases).read_text())["apex_phases"])
+    g = torch.Generator().manual_seed(args.seed)
+    apex_idx, rand_idx = select_starts(lib, apex, args.trials, g)
+    idx = torch.cat([apex_idx, rand_idx])
+    crit = StandCriteria()
+    res = run_stand_trials(
+        policy, lib["qpos"][idx], lib["qvel"][idx], crit.reach_s + crit.hold_s, crit, args.dr
+    )
+    n = args.trials
+    nom = run_stand_trials(
+        policy,
+        torch.tensor(NOMINAL_QPOS, dtype=torch.float32)[None],
+        torch.zeros(1, 32),
+        args.nominal_seconds,
+        StandCriteria(reach_s=args.nominal_seconds, hold_s=0.0),
+        args.dr,
+    )
+    out = {
+        "trials": n,
+        "success_apex": float(res["held"][:n].float().mean()),
+        "success_random": float(res["held"][n:].float().mean()),
+        "fell_apex": float(res["fell"][:n].float().mean()),
+        "fell_random": float(res["fell"][n:].float().mean()),
+        "nominal_held_s": args.nominal_seconds if not bool(nom["fell"][0]) else 0.0,
+        "apex_phases": apex,
+    }
+    _table([out])
+    if args.json:
+        emit_json(out)
+    return 0

@@ -1,0 +1,117 @@
+"""Evaluation of a standing policy: from pose-library states (at a foot-apex phase, and at
+random phases) the fraction of trials that reach a static stand within `reach_s` and hold it
+for `hold_s` without falling; and how long the static nominal pose is held.
+
+Static stand: both feet loaded (vertical force > `min_force`) and pelvis speed < `max_speed`.
+One world per trial, batched; deterministic policy, randomization off unless `dr`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import torch
+
+from cassie_dash.analysis.rollout import ActorPolicy
+from cassie_dash.sim.randomize import RandomizationConfig
+from cassie_dash.tasks.env import NoiseConfig
+from cassie_dash.tasks.stand import StandTask, StandTaskConfig
+
+
+@dataclass(frozen=True)
+class StandCriteria:
+    """What counts as standing still."""
+
+    reach_s: float = 3.0
+    """The stand must be reached within this time [s]."""
+    hold_s: float = 5.0
+    """... and then held for this long [s]."""
+    max_speed: float = 0.05
+    """Pelvis speed bound of a static stand [m/s]."""
+    min_force: float = 20.0
+    """Vertical force for a foot to count as planted [N]."""
+
+
+def _cfg(n: int, dr: bool, seed: int) -> StandTaskConfig:
+    return replace(
+        StandTaskConfig(),
+        num_envs=n,
+        seed=seed,
+        episode_steps=10_000_000,
+        randomization=RandomizationConfig(enabled=dr),
+        noise=NoiseConfig(enabled=dr),
+    )
+
+
+def run_stand_trials(
+    policy: ActorPolicy,
+    qpos: torch.Tensor,
+    qvel: torch.Tensor,
+    seconds: float,
+    crit: StandCriteria = StandCriteria(),
+    dr: bool = False,
+    seed: int = 0,
+) -> dict[str, torch.Tensor]:
+    """Run one world per start state; return per-world `fell`, `reached_at` (s, inf if
+    never) and `held` (static from `reached_at` for `hold_s`, no fall)."""
+    n = int(qpos.shape[0])
+    env = StandTask(_cfg(n, dr, seed))
+    env.auto_reset = False
+    env.reset()
+    q = qpos.clone()
+    q[:, 0:2] = 0.0
+    env.sim.reset(torch.arange(n), q, qvel, env.neutral.expand(n, 10))
+    env._state = env._make_state(env.sim.read())
+    obs = env._observe(env._state)["policy"]
+    policy.reset()
+    steps = round(seconds / env.policy_dt)
+    alive = torch.ones(n, dtype=torch.bool)
+    static = torch.zeros(steps, n, dtype=torch.bool)
+    for t in range(steps):
+        with torch.no_grad():
+            obs, _, _, extras = env.step(policy.act(obs))
+            obs = obs["policy"]
+        alive &= ~extras["terminated"]
+        st = env._state
+        planted = (st.foot_force[..., 2] > crit.min_force).all(-1)
+        still = st.base_vel_h.norm(dim=-1) < crit.max_speed
+        static[t] = planted & still & alive
+    dt = env.policy_dt
+    reach_steps = round(crit.reach_s / dt)
+    hold_steps = round(crit.hold_s / dt)
+    first = torch.where(static.any(0), static.float().argmax(0), torch.full((n,), steps))
+    reached = first < reach_steps
+    # held: static for > 95 % of the hold window right after reaching the stand
+    cs = torch.cat([torch.zeros(1, n), static.float().cumsum(0)])  # (steps + 1, n)
+    end = (first + hold_steps).clamp(max=steps)
+    count = cs.gather(0, end[None]) - cs.gather(0, first.clamp(max=steps)[None])
+    held = reached & (first + hold_steps <= steps) & (count[0] > 0.95 * hold_steps)
+    return {
+        "fell": ~alive,
+        "reached_at": torch.where(reached, first.float() * dt, torch.full((n,), float("inf"))),
+        "held": held & alive,
+    }
+
+
+def select_starts(
+    lib: dict[str, torch.Tensor],
+    apex_phases: tuple[float, float] | None,
+    n: int,
+    g: torch.Generator,
+    width: float = 0.03,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Library indices of `n` apex-phase states and `n` random states."""
+    k = lib["qpos"].shape[0]
+    rand_idx = torch.randint(0, k, (n,), generator=g)
+    if apex_phases is None or "phase" not in lib:
+        return rand_idx, rand_idx
+    ph = lib["phase"]
+    near = torch.zeros(k, dtype=torch.bool)
+    for a in apex_phases:
+        d = torch.remainder(ph - a + 0.5, 1.0) - 0.5
+        near |= d.abs() < width
+    pool = torch.nonzero(near).squeeze(-1)
+    if pool.numel() == 0:
+        raise ValueError(f"no library state within {width} of the apex phases {apex_phases}")
+    apex_idx = pool[torch.randint(0, pool.numel(), (n,), generator=g)]
+    return apex_idx, rand_idx
