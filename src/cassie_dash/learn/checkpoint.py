@@ -15,6 +15,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from cassie_dash.io import atomic_write
+
 CHECKPOINT_FORMAT = "cassie_dash.checkpoint/1"
 REQUIRED_KEYS = (
     "format",
@@ -80,35 +82,8 @@ def _to_tuples(x: Any) -> Any:
 
 
 def atomic_save(obj: Any, path: str | os.PathLike) -> Path:
-    """``torch.save`` to a temp file in the same folder, fsync, then ``os.replace``."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "wb") as f:
-            torch.save(obj, f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
-
-
-def atomic_write_text(text: str, path: str | os.PathLike) -> Path:
-    """Write a text file atomically (temp file + ``os.replace``)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "w", encoding="utf-8") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
+    """``torch.save`` atomically (temp file + fsync + ``os.replace``)."""
+    return atomic_write(path, lambda tmp: torch.save(obj, tmp))
 
 
 def update_latest(target: str | os.PathLike) -> Path:

@@ -11,7 +11,7 @@ from typing import Any
 
 import torch
 
-from cassie_dash.learn.checkpoint import atomic_write_text
+from cassie_dash.io import atomic_write_text
 
 FALL_RATE_KEY = "/metrics/fall_rate"
 SPEED_ERROR_KEY = "/metrics/speed_error"
@@ -173,7 +173,7 @@ def truncate_csv(path: Path, last_iteration: int) -> None:
         return
     lines = [",".join(CSV_COLUMNS)]
     lines += [",".join(_csv_cell(r.get(c, "")) for c in CSV_COLUMNS) for r in kept]
-    atomic_write_text("\n".join(lines) + "\n", path)
+    atomic_write_text(path, "\n".join(lines) + "\n")
 
 
 def _csv_cell(value: str | None) -> str:

@@ -19,12 +19,8 @@ import torch
 from rsl_rl.utils import resolve_nn_activation
 from torch import nn
 
-from cassie_dash.learn.checkpoint import (
-    CHECKPOINT_FORMAT,
-    atomic_save,
-    atomic_write_text,
-    load_torch_file,
-)
+from cassie_dash.io import atomic_write_text
+from cassie_dash.learn.checkpoint import CHECKPOINT_FORMAT, atomic_save, load_torch_file
 
 POLICY_FORMAT = "cassie_dash.policy/1"
 POLICY_FILE = "policy.pt"
@@ -240,7 +236,7 @@ class Policy:
             "action_dim": self.action_dim,
         }
         meta["arch"] = dict(net.arch)
-        atomic_write_text(json.dumps(meta, indent=2, default=str) + "\n", out_dir / META_FILE)
+        atomic_write_text(out_dir / META_FILE, json.dumps(meta, indent=2, default=str) + "\n")
         return out_dir
 
     @classmethod
