@@ -1,0 +1,55 @@
+"""The CLI: dispatch, eval run JSON contract, bad input, benchmark functions on tiny sizes."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import torch
+
+from cassie_dash.cli import main
+from cassie_dash.learn.policy import Policy, PolicyNet
+
+
+@pytest.fixture(scope="module")
+def random_policy(tmp_path_factory) -> str:
+    torch.manual_seed(0)
+    out = tmp_path_factory.mktemp("pol") / "run"
+    Policy(PolicyNet(40, 10, rnn_hidden_dim=16, hidden_dims=(16,))).save(out)
+    return str(out)
+
+
+def test_lists_commands(capsys) -> None:
+    assert main([]) == 0
+    out = capsys.readouterr().out
+    for name in ("train run", "eval run", "bench sim", "ship run"):
+        assert name in out
+    assert main(["no-such-command"]) == 2
+
+
+def test_eval_run_json(random_policy: str, capsys) -> None:
+    argv = ["eval", "run", "--policy", random_policy, "--speeds", "0,2", "--seconds", "2"]
+    assert main([*argv, "--settle", "0.5", "--ramp", "0.5", "--json"]) == 0
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    res = json.loads(last)
+    assert [r["command"] for r in res["speeds"]] == [0.0, 2.0]
+    for r in res["speeds"]:
+        assert set(r) >= {"command", "mean_speed", "error", "fell_fraction"}
+        assert 0.0 <= r["fell_fraction"] <= 1.0
+
+
+def test_eval_run_bad_input(random_policy: str, capsys) -> None:
+    assert main(["eval", "run", "--policy", random_policy, "--speeds", "9"]) == 2
+    assert "allowed range" in capsys.readouterr().out
+    assert main(["eval", "run", "--policy", "/nonexistent/policy"]) == 2
+
+
+def test_bench_functions_run_on_tiny_sizes() -> None:
+    from cassie_dash.sim.bench import bench_sim
+    from cassie_dash.tasks.bench import bench_env
+
+    rows = bench_sim(ns=(2,), threads=(1,), seconds=0.05, repeats=1)
+    assert set(rows[0]) >= {"n", "threads", "steps_per_s", "ceiling_steps_per_s", "ratio"}
+    assert rows[0]["ratio"] > 0
+    row = bench_env(n=4, threads=1, steps=5, repeats=1)
+    assert row["ratio"] > 0
