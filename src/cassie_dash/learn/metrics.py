@@ -15,6 +15,11 @@ from cassie_dash.io import atomic_write_text
 
 FALL_RATE_KEY = "/metrics/fall_rate"
 SPEED_ERROR_KEY = "/metrics/speed_error"
+EXTRA_KEYS = {  # env log keys copied into metrics.csv when the task reports them
+    "forward_speed": "/metrics/forward_speed",
+    "speed_max": "/metrics/speed_max",
+    "episode_speed_error": "/metrics/episode_speed_error",
+}
 
 CSV_COLUMNS = (
     "iteration",
@@ -34,6 +39,7 @@ CSV_COLUMNS = (
     "collect_s",
     "env_s",
     "update_s",
+    *EXTRA_KEYS,
 )
 
 

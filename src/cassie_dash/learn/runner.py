@@ -43,6 +43,7 @@ from cassie_dash.learn.checkpoint import (
 )
 from cassie_dash.learn.config import PPOConfig, TrainConfig, config_to_dict, to_rsl_rl
 from cassie_dash.learn.metrics import (
+    EXTRA_KEYS,
     FALL_RATE_KEY,
     SPEED_ERROR_KEY,
     EpisodeStats,
@@ -282,6 +283,7 @@ class Runner:
             "mean_episode_length": self.stats.mean_length,
             "fall_rate": env_log.get(FALL_RATE_KEY),
             "speed_error": env_log.get(SPEED_ERROR_KEY),
+            **{col: env_log.get(key) for col, key in EXTRA_KEYS.items()},
             "learning_rate": float(self.alg.learning_rate),
             "action_std": self.action_std(),
             "samples_per_s": self.samples_per_iteration / it_s,
