@@ -148,3 +148,26 @@ def test_bad_randomization_range() -> None:
         RandomizationConfig(friction=(1.2, 0.8))
     with pytest.raises(ValueError, match="com"):
         RandomizationConfig(com=0.5)
+
+
+def test_delay_knob_takes_effect_and_buffers_start_full() -> None:
+    from cassie_dash.model.mjcf import ModelConfig
+
+    sim = CpuSim(3, 1, ModelConfig(delay_steps=6))
+    p = {"delay_s": torch.tensor([0.003, 0.001, 0.0])}
+    sim.randomize(torch.arange(3), p)
+    _start(sim)
+    # right after a reset the delayed target is the reset target, not 0 rad: no kick
+    st = sim.step(1)
+    ref = CpuSim(1, 1)
+    _start(ref)
+    st_ref = ref.step(1)
+    assert torch.allclose(st.motor_torque[0], st_ref.motor_torque[0], atol=1e-3)
+    # a step in the target reaches the torque after the world's own delay
+    before = st.motor_torque[:, 2]
+    sim.set_targets(torch.tensor(NEUTRAL).expand(3, -1) + 0.3)
+    torques = torch.stack([sim.step(1).motor_torque[:, 2] for _ in range(8)])
+    first_change = (torques - before).abs().gt(5.0).float().argmax(0)
+    assert first_change[2] < first_change[1] < first_change[0]
+    with pytest.raises(ValueError, match="delay_s"):
+        sim.randomize(torch.arange(3), {"delay_s": torch.full((3,), 0.01)})

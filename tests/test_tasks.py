@@ -128,7 +128,9 @@ def test_mirror_maps_are_involutions() -> None:
     a = torch.randn(3, 10)
     assert torch.equal(env.mirror_actions(env.mirror_actions(a)), a)
     q, v = torch.randn(3, 35), torch.randn(3, 32)
-    assert torch.equal(mirror_qpos(mirror_qpos(q)), q) and torch.equal(mirror_qvel(mirror_qvel(v)), v)
+    assert torch.equal(mirror_qpos(mirror_qpos(q)), q) and torch.equal(
+        mirror_qvel(mirror_qvel(v)), v
+    )
 
 
 def test_mirrored_state_under_mirrored_actions_stays_mirrored() -> None:

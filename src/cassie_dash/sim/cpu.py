@@ -64,6 +64,8 @@ class CpuSim:
             "geom_solref": m.geom_solref.copy(),
         }
         self._kp0, self._kd0 = pd_gains(m)
+        self._history_basis = _history_basis(m) if m.nhistory > 0 else None
+        self._history = self.batch.bind("history") if m.nhistory > 0 else None
         self._warn_total = self.batch.warning[:, :, 0].sum(axis=1).copy()
         self._failed = np.zeros(num_worlds, dtype=bool)
 
@@ -78,6 +80,9 @@ class CpuSim:
         self._qpos[idx] = qpos.detach().cpu().double().numpy()
         self._qvel[idx] = qvel.detach().cpu().double().numpy()
         self._ctrl[idx] = targets.detach().cpu().double().numpy()
+        if self._history_basis is not None:  # delay buffers start full of the reset targets
+            t0, basis = self._history_basis
+            self._history[idx] = t0[None] + self._ctrl[idx] @ basis
         self.batch.forward(idx)
         self._warn_total[idx] = self.batch.warning[idx, :, 0].sum(axis=1)
         self._failed[idx] = False
@@ -148,6 +153,15 @@ class CpuSim:
             g, bi = gain[idx].copy(), bias[idx].copy()
             write_pd_gains(self.model.actuator_gaintype, g, bi, kp, kd)
             gain[idx], bias[idx] = g, bi
+        if "delay_s" in p:
+            cap = float(self.model.actuator_history[:, 0].min()) * self.physics_dt
+            bad = p["delay_s"][(p["delay_s"] < 0) | (p["delay_s"] > cap + 1e-7)]
+            if bad.size:
+                raise ValueError(
+                    f"delay_s={bad[0]:.4g} s: allowed range [0, {cap:.4g}] s for this model "
+                    "(raise ModelConfig.delay_steps to allow longer delays)"
+                )
+            b.expand("actuator_delay")[idx] = p["delay_s"][:, None]
         if "mass_scale" in p or "com_offset" in p:
             ms = p.get("mass_scale", np.ones((idx.size, self.model.nbody)))
             b.expand("body_mass")[idx] = nom["body_mass"][None] * ms
@@ -163,6 +177,23 @@ class CpuSim:
     def data_of(self, world: int) -> mujoco.MjData:
         """World `world`'s full MjData (derived fields from its last call)."""
         return self.batch.get_data(world)
+
+
+def _history_basis(m: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
+    """The delay-buffer contents at time 0 as an affine map of the 10 PD targets.
+
+    mj_initCtrlHistory fills an MjData's buffers for one ctrl vector; the contents are affine in
+    it, so `t0 + ctrl @ basis` fills many worlds' buffers at once at reset."""
+    from cassie_dash.model.kinematics import init_ctrl_history
+
+    def fill(ctrl: np.ndarray) -> np.ndarray:
+        d = mujoco.MjData(m)
+        init_ctrl_history(m, d, ctrl)
+        return d.history.copy()
+
+    t0 = fill(np.zeros(m.nu))
+    basis = np.stack([fill(np.eye(m.nu)[i]) - t0 for i in range(m.nu)])
+    return t0, basis
 
 
 def _np_ids(ids: torch.Tensor | np.ndarray | None) -> np.ndarray:

@@ -21,6 +21,7 @@ PARAM_NAMES = (
     "kd_scale",  # (n, 10) PD damping multiplier
     "torque_efficiency",  # (n, 10) motor output multiplier (gain and bias scale together)
     "contact_stiffness_scale",  # (n,) contact time-constant multiplier (solref[0]) of all geoms
+    "delay_s",  # (n,) PD-target delay of every motor [s] (needs ModelConfig.delay_steps)
 )
 
 
@@ -48,6 +49,9 @@ class RandomizationConfig:
     """Torque efficiency range [-]."""
     contact_stiffness: tuple[float, float] = (0.9, 1.1)
     """Contact solref time-constant multiplier range [-]."""
+    delay: tuple[float, float] = (0.0, 0.0)
+    """PD-target delay range [s]; must fit the model's delay buffer (ModelConfig.delay_steps).
+    (0, 0) keeps the model's own delay."""
     encoder_offset: float = 0.05
     """Half-width of the per-episode motor encoder offset [rad] (applied by the task)."""
 
@@ -60,6 +64,8 @@ class RandomizationConfig:
                     raise ValueError(
                         f"RandomizationConfig.{f.name}={v}: need 0 <= lo <= hi (multipliers)"
                     )
+                if f.name == "delay" and hi > 0.02:
+                    raise ValueError(f"RandomizationConfig.delay={v}: allowed within [0, 0.02] s")
                 if f.name == "efficiency" and hi > 1.0:
                     raise ValueError(f"RandomizationConfig.efficiency={v}: allowed within [0, 1]")
             elif f.name in ("com", "encoder_offset") and not (0.0 <= v <= 0.1):
@@ -86,6 +92,7 @@ def sample_params(
         "kd_scale": _u(*cfg.kd, (n, 10), g),
         "torque_efficiency": _u(*cfg.efficiency, (n, 10), g),
         "contact_stiffness_scale": _u(*cfg.contact_stiffness, (n,), g),
+        **({"delay_s": _u(*cfg.delay, (n,), g)} if cfg.delay != (0.0, 0.0) else {}),
     }
 
 

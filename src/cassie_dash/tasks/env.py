@@ -242,7 +242,8 @@ class CassieEnv:
         rc = self.cfg.randomization
         new = sample_params(rc, n, self._nbody, self._nv, self.gen)
         for k, v in new.items():
-            self.params[k][ids] = v
+            if k in self.params:  # optional knobs (e.g. delay) are not in the critic summary
+                self.params[k][ids] = v
         self.sim.randomize(ids, new)
         self._reset_task(ids)  # commands first: a start state may depend on them
         qpos, qvel = self._start_state(ids)

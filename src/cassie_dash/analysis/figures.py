@@ -1,0 +1,106 @@
+"""Figures of the analysis layer (matplotlib's object API on the Agg canvas; no pyplot state).
+
+`schedule_figure`: the searched gait schedule (freq on top, ratio below) vs speed.
+`mechanics_figure`: running mechanics, hand-tuned | human | optimized, as in the paper's figure.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+import torch
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from cassie_dash.gait.schedule import HandTuned, Polynomial
+from cassie_dash.io import atomic_write
+
+
+def save_figure(fig: Figure, path: str | Path, dpi: int = 120) -> None:
+    """Render on the Agg canvas and write the PNG atomically."""
+    FigureCanvasAgg(fig)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=dpi))
+
+
+def schedule_figure(
+    path: str | Path,
+    top: Mapping[str, np.ndarray],
+    fit: Polynomial,
+    speed_range: tuple[float, float],
+) -> None:
+    """freq (top) and ratio (bottom) vs speed: top-5 points, hand-tuned line, fitted curve."""
+    v = np.linspace(min(speed_range[0], 0.0), speed_range[1], 200)
+    hand_r, hand_f = (x.numpy() for x in HandTuned()(torch.tensor(v)))
+    fit_r, fit_f = (x.numpy() for x in fit(torch.tensor(v)))
+    inside = (v >= fit.speed_range[0]) & (v <= fit.speed_range[1])
+    fig = Figure(figsize=(6.0, 6.0), layout="constrained")
+    axes = fig.subplots(2, 1, sharex=True)
+    rows = (
+        ("freq", "stride frequency [Hz]", hand_f, fit_f),
+        ("ratio", "swing ratio [-]", hand_r, fit_r),
+    )
+    for ax, (key, label, hand, curve) in zip(axes, rows, strict=True):
+        ax.scatter(top["speed"], top[key], s=18, alpha=0.6, color="C0", label="top 5 per speed")
+        ax.plot(v, hand, color="k", lw=1.2, ls="--", label="hand-tuned")
+        ax.plot(v[inside], curve[inside], color="C3", lw=2.0, label="cubic fit")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="best", fontsize=8)
+    axes[1].set_xlabel("speed [m/s]")
+    fig.suptitle("Optimized gait schedule")
+    save_figure(fig, path)
+
+
+ROWS: tuple[tuple[str, tuple[tuple[str, str], ...]], ...] = (
+    ("stride length [m] / frequency [Hz]",
+     (("stride_length", "stride length"), ("stride_frequency", "stride frequency"))),
+    ("time [s]",
+     (("swing_time", "swing"), ("contact_time", "contact"), ("aerial_x2", "aerial x 2"))),
+    ("GRF_eff [BW] / impulse [BW s]",
+     (("grf_eff", "GRF_eff"), ("effective_impulse", "effective impulse"))),
+)  # fmt: skip
+"""Figure rows: y label and the (column, legend) pairs plotted in each."""
+
+
+def mechanics_figure(
+    path: str | Path,
+    panels: Sequence[tuple[str, Mapping[str, np.ndarray], Mapping[str, np.ndarray] | None]],
+    human_points: Sequence[Mapping[str, float]] = (),
+) -> None:
+    """Three columns (e.g. hand-tuned, human, optimized) x three rows of mechanics vs speed.
+
+    `panels`: (title, main curves, dashed overlay or None) per column; curves are column dicts
+    with "speed" and the ROWS keys. `human_points`: labelled single measurements (speed, and any
+    of contact_time, aerial_x2, grf_eff, label) drawn as markers in the column titled "human".
+    """
+    fig = Figure(figsize=(12.0, 9.0), layout="constrained")
+    axes = fig.subplots(len(ROWS), len(panels), squeeze=False)
+    for j, (title, main, overlay) in enumerate(panels):
+        axes[0, j].set_title(title)
+        for i, (ylabel, series) in enumerate(ROWS):
+            ax = axes[i, j]
+            for n, (key, name) in enumerate(series):
+                for data, ls, suffix in ((main, "-", ""), (overlay, "--", " (fit)")):
+                    if data is None or key not in data:
+                        continue
+                    ax.plot(data["speed"], data[key], ls, marker="o", ms=3, color=f"C{n}",
+                            label=name + suffix)  # fmt: skip
+                if title == "human":
+                    for p in human_points:
+                        if key in p:
+                            ax.plot(p["speed"], p[key], "*", ms=9, color=f"C{n}", mec="k")
+            ax.grid(alpha=0.3)
+            if j == 0:
+                ax.set_ylabel(ylabel)
+            if i == len(ROWS) - 1:
+                ax.set_xlabel("speed [m/s]")
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend(fontsize=7, loc="best")
+    for i in range(len(ROWS)):  # shared y-limits per row
+        lims = [ax.get_ylim() for ax in axes[i]]
+        lo, hi = min(a for a, _ in lims), max(b for _, b in lims)
+        for ax in axes[i]:
+            ax.set_ylim(lo, hi)
+    save_figure(fig, path)

@@ -1,0 +1,512 @@
+"""Gait-parameter search (paper §IV): per speed, a grid of (swing ratio, stride frequency) around
+the hand-tuned schedule, scored by deterministic rollouts; top 5 per speed; cubic fit.
+
+Protocol. Every combination is one world of a batch (or of chunks of at most `max_worlds`,
+optionally spread over a Ray cluster); all worlds start from the same state (nominal stand, at
+rest, phase 0), with no randomization and no noise, and run the policy deterministically. The
+speed command ramps from 0 to its target over the first `ramp_frac` of a settling period that
+grows linearly with speed (50 policy steps at 0.5 m/s to 250 at 5 m/s by default); the costs are
+measured over the `window` (100) policy steps that follow.
+
+Costs per combination (all kept raw in grid.csv):
+  speed_error  |mean forward speed - target| [m/s]
+  cot          positive mechanical motor work / (m g distance) [-]
+  torque       mean |tau| / joint torque limit, over joints and steps [-]
+  motor_speed  mean |joint speed| / no-load speed, over joints and steps [-]
+
+Score. Each cost c_k is divided by its mean over all combinations of all speeds that did not
+fall, so the four weigh alike across speeds: c~_k = c_k / mean(c_k). Then
+``score = 1 / (1 + sum_k c~_k)``: in (0, 1], strictly decreasing in every cost, 1 only for a
+costless run. A fall (at any step of the rollout) scores 0, below every surviving combination.
+
+Top 5 per speed: the 5 best-scoring combinations that did not fall (fewer if fewer survived).
+Schedule: ratio(v) and freq(v) are least-squares polynomials (degree 3, lowered to the number of
+distinct speeds minus 1 if fewer than 4 speeds have survivors) through all top-5 points.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from rich.progress import Progress
+
+from cassie_dash.analysis.rollout import ActorPolicy, eval_config, rollout
+from cassie_dash.gait.schedule import FREQ_RANGE, RATIO_RANGE, HandTuned, Polynomial
+from cassie_dash.io import atomic_write_text
+from cassie_dash.model.constants import JOINT_TORQUE_LIMIT, NOLOAD_SPEED_JOINT, TOTAL_MASS
+from cassie_dash.model.mjcf import ModelConfig
+from cassie_dash.tasks.run import RunTask
+
+COST_NAMES = ("speed_error", "cot", "torque", "motor_speed")
+"""Raw cost columns, in grid.csv order."""
+POLICY_DT = 0.025
+"""Policy step [s] (40 Hz)."""
+TRAINED_SPEED_RANGE = (0.0, 5.0)
+"""Forward speeds [m/s] the running policy is trained on, when its metadata does not say."""
+
+
+@dataclass(frozen=True)
+class SearchConfig:
+    """What the search covers and how each combination is measured."""
+
+    speed_min: float = 0.5
+    """Lowest target speed [m/s]."""
+    speed_max: float = 5.0
+    """Highest target speed [m/s] (included when on the step grid)."""
+    speed_step: float = 0.5
+    """Spacing of the target speeds [m/s]."""
+    ratio_points: int = 9
+    """Swing-ratio grid points per speed."""
+    freq_points: int = 9
+    """Stride-frequency grid points per speed."""
+    ratio_offset: float = 0.2
+    """Half-width of the ratio grid around the hand-tuned ratio [-] (the training offset)."""
+    freq_offset: float = 0.625
+    """Half-width of the frequency grid around the hand-tuned frequency [Hz]."""
+    settle_min: int = 50
+    """Settling policy steps at `settle_speeds[0]`."""
+    settle_max: int = 250
+    """Settling policy steps at `settle_speeds[1]` (linear in between, clamped outside)."""
+    settle_speeds: tuple[float, float] = (0.5, 5.0)
+    """Speeds [m/s] at which the settling period is `settle_min` and `settle_max`."""
+    ramp_frac: float = 0.6
+    """Fraction of the settling period over which the speed command ramps up from 0."""
+    window: int = 100
+    """Policy steps of cost measurement after the settling period."""
+    top_k: int = 5
+    """Best combinations kept per speed."""
+    degree: int = 3
+    """Degree of the fitted ratio(v) and freq(v) polynomials."""
+    max_worlds: int = 256
+    """Most worlds per batch; combinations are chunked in speed order."""
+    nthread: int = 2
+    """Simulator threads per batch."""
+    physics_dt: float = 0.0005
+    """Physics step [s] (2 kHz as in the paper; 0.001 is the training physics at half the cost)."""
+
+    @classmethod
+    def quick(cls, **overrides: Any) -> SearchConfig:
+        """A seconds-long search for tests: 2 speeds, 3 x 3 grid, 10 + 10 steps."""
+        base = dict(speed_min=2.0, speed_max=4.0, speed_step=2.0, ratio_points=3, freq_points=3)
+        base |= dict(settle_min=10, settle_max=10, window=10, top_k=5)
+        return cls(**(base | overrides))
+
+
+def substeps_for(physics_dt: float, hold: int = 1) -> int:
+    """Physics steps per env step so that `hold` env steps make one 40 Hz policy step."""
+    n = POLICY_DT / physics_dt / hold
+    if physics_dt <= 0 or abs(n - round(n)) > 1e-6 or round(n) < 1:
+        raise ValueError(
+            f"physics_dt={physics_dt} s with {hold} records per policy step: "
+            f"{POLICY_DT} s must be a whole multiple of physics_dt * {hold}"
+        )
+    return round(n)
+
+
+# --- the grid ------------------------------------------------------------------------------
+def speed_values(lo: float, hi: float, step: float) -> np.ndarray:
+    """lo, lo + step, ... up to hi (inclusive within 1e-9); ValueError if empty."""
+    if not step > 0:
+        raise ValueError(f"speed step {step}: must be > 0 m/s")
+    if hi < lo:
+        raise ValueError(f"empty speed grid: speed_max={hi} < speed_min={lo}")
+    k = math.floor((hi - lo) / step + 1e-9) + 1
+    return np.round(lo + step * np.arange(k), 9)
+
+
+def trained_speed_range(policy: object) -> tuple[float, float]:
+    """The speed-command range [m/s] in a policy's metadata, else (0, 5)."""
+    meta = getattr(policy, "meta", None) or {}
+    env = (meta.get("config") or {}).get("env") or {}
+    rng = env.get("speed_range") or meta.get("speed_range")
+    return (float(rng[0]), float(rng[1])) if rng else TRAINED_SPEED_RANGE
+
+
+def check_speeds(speeds: Sequence[float], allowed: tuple[float, float]) -> None:
+    """ValueError naming the first speed outside `allowed`, or if there are none."""
+    if len(speeds) == 0:
+        raise ValueError("empty speed grid: need at least one speed")
+    for v in speeds:
+        if not allowed[0] - 1e-9 <= v <= allowed[1] + 1e-9:
+            raise ValueError(
+                f"speed {v:g} m/s: outside the policy's trained range "
+                f"[{allowed[0]:g}, {allowed[1]:g}] m/s"
+            )
+
+
+def axis_values(center: float, offset: float, points: int, valid: tuple[float, float]):
+    """`points` values evenly over center +- offset, clipped to `valid`, duplicates dropped."""
+    if points < 1:
+        raise ValueError(f"grid points {points}: need >= 1")
+    vals = np.linspace(center - offset, center + offset, points) if points > 1 else [center]
+    return np.unique(np.round(np.clip(vals, *valid), 9))
+
+
+def gait_grid(cfg: SearchConfig) -> dict[str, np.ndarray]:
+    """Columns speed, ratio, freq of every (speed, ratio, freq) combination, speed-major."""
+    speeds = speed_values(cfg.speed_min, cfg.speed_max, cfg.speed_step)
+    r0, f0 = HandTuned()(torch.tensor(speeds, dtype=torch.float64))
+    cols: dict[str, list[float]] = {"speed": [], "ratio": [], "freq": []}
+    for v, rc, fc in zip(speeds, r0.tolist(), f0.tolist(), strict=True):
+        rs = axis_values(rc, cfg.ratio_offset, cfg.ratio_points, RATIO_RANGE)
+        fs = axis_values(fc, cfg.freq_offset, cfg.freq_points, FREQ_RANGE)
+        for r in rs:
+            for f in fs:
+                cols["speed"].append(float(v))
+                cols["ratio"].append(float(r))
+                cols["freq"].append(float(f))
+    return {k: np.asarray(v) for k, v in cols.items()}
+
+
+def settle_steps(speed: np.ndarray, cfg: SearchConfig) -> np.ndarray:
+    """(M,) settling policy steps, linear in speed between the two anchors, clamped."""
+    (v0, v1), (s0, s1) = cfg.settle_speeds, (cfg.settle_min, cfg.settle_max)
+    u = np.clip((np.asarray(speed) - v0) / max(v1 - v0, 1e-9), 0.0, 1.0)
+    return np.maximum(1, np.round(s0 + u * (s1 - s0))).astype(int)
+
+
+# --- measurement ---------------------------------------------------------------------------
+class FixedStartRun(RunTask):
+    """The running task with one start for all worlds: nominal stand, at rest, phase 0."""
+
+    def _start_state(self, ids: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        n = int(ids.numel())
+        return self.nominal_qpos.expand(n, -1).clone(), torch.zeros(n, self.sim.model.nv)
+
+    def _reset_task(self, ids: torch.Tensor) -> None:
+        super()._reset_task(ids)
+        self.phase[ids] = 0.0
+        self._update_swing()
+
+
+def measurement_env(n: int, physics_dt: float, nthread: int, hold: int = 1) -> FixedStartRun:
+    """A deterministic fixed-start env of n worlds recording `hold` times per policy step."""
+    sub = substeps_for(physics_dt, hold)
+    return FixedStartRun(
+        eval_config(n, nthread=nthread, substeps=sub, model=ModelConfig(physics_dt))
+    )
+
+
+def ramp_fn(speed: torch.Tensor, ramp: torch.Tensor, on_step: Callable[[], None] | None = None):
+    """speed_fn(t) for `rollout`: each world's command ramps to its speed over its `ramp` steps."""
+
+    def fn(t: int) -> torch.Tensor:
+        if on_step is not None:
+            on_step()
+        return speed * ((t + 1) / ramp.clamp(min=1)).clamp(max=1.0)
+
+    return fn
+
+
+def window_costs(tr, start: torch.Tensor, window: int, target: torch.Tensor) -> dict:
+    """Raw costs (N,) over steps [start, start + window) of each world, alive steps only."""
+    t = torch.arange(tr.steps)[:, None]
+    m = ((t >= start) & (t < start + window) & tr.alive).float()  # (T, N)
+    cnt = m.sum(0).clamp(min=1.0)
+    vx = (tr.base_vel[..., 0] * m).sum(0) / cnt
+    power = (tr.torque * tr.motor_vel).clamp(min=0.0).sum(-1)
+    end = (start + window - 1).clamp(max=tr.steps - 1)
+    x = tr.base_pos[..., 0]
+    cols = torch.arange(x.shape[1])
+    dist = (x[end, cols] - x[(start - 1).clamp(min=0), cols]).clamp(min=1e-3)
+    lim = torch.as_tensor(JOINT_TORQUE_LIMIT, dtype=tr.torque.dtype)
+    w0 = torch.as_tensor(NOLOAD_SPEED_JOINT, dtype=tr.motor_vel.dtype)
+    out = {
+        "mean_speed": vx,
+        "speed_error": (vx - target).abs(),
+        "cot": (power * m).sum(0) * tr.dt / (TOTAL_MASS * 9.81 * dist),
+        "torque": ((tr.torque.abs() / lim).mean(-1) * m).sum(0) / cnt,
+        "motor_speed": ((tr.motor_vel.abs() / w0).mean(-1) * m).sum(0) / cnt,
+    }
+    return {k: v.double().numpy() for k, v in out.items()} | {"fell": tr.fell.numpy()}
+
+
+def chunk_costs(
+    policy: ActorPolicy,
+    speed: np.ndarray,
+    ratio: np.ndarray,
+    freq: np.ndarray,
+    settle: np.ndarray,
+    cfg: SearchConfig,
+    on_step: Callable[[], None] | None = None,
+) -> dict[str, np.ndarray]:
+    """Simulate one chunk of combinations as one batch and return its raw costs."""
+    n = len(speed)
+    env = measurement_env(n, cfg.physics_dt, cfg.nthread)
+    v = torch.as_tensor(speed, dtype=torch.float32)
+    s = torch.as_tensor(settle, dtype=torch.long)
+    ramp = torch.round(s.float() * cfg.ramp_frac)
+    tr = rollout(
+        policy,
+        env,
+        v,
+        torch.as_tensor(ratio, dtype=torch.float32),
+        torch.as_tensor(freq, dtype=torch.float32),
+        int(s.max()) + cfg.window,
+        speed_fn=ramp_fn(v, ramp, on_step),
+    )
+    return window_costs(tr, s, cfg.window, v)
+
+
+# --- scoring and fitting ----------------------------------------------------------------------
+def normalize_costs(raw: Mapping[str, np.ndarray], fell: np.ndarray) -> dict[str, np.ndarray]:
+    """Each cost / its mean over the combinations that did not fall (`<name>_norm` columns)."""
+    ok = ~np.asarray(fell, dtype=bool)
+    out = {}
+    for k in COST_NAMES:
+        c = np.asarray(raw[k], dtype=float)
+        mean = float(np.nanmean(c[ok])) if ok.any() else float("nan")
+        out[f"{k}_norm"] = c / max(mean, 1e-12) if ok.any() else np.full_like(c, np.nan)
+    return out
+
+
+def scores(norm: Mapping[str, np.ndarray], fell: np.ndarray) -> np.ndarray:
+    """1 / (1 + sum of normalized costs); 0 where fell (or a cost is not finite)."""
+    total = sum(np.asarray(norm[f"{k}_norm"], dtype=float) for k in COST_NAMES)
+    s = 1.0 / (1.0 + total)
+    return np.where(np.asarray(fell, dtype=bool) | ~np.isfinite(s), 0.0, s)
+
+
+def top_ranks(speed: np.ndarray, score: np.ndarray, fell: np.ndarray, k: int) -> np.ndarray:
+    """(M,) rank 1..k of each of the k best non-fallen combinations per speed, 0 elsewhere.
+
+    Ties keep grid order (stable sort)."""
+    rank = np.zeros(len(speed), dtype=int)
+    for v in np.unique(speed):
+        idx = np.flatnonzero((speed == v) & ~np.asarray(fell, dtype=bool))
+        best = idx[np.argsort(-score[idx], kind="stable")][:k]
+        rank[best] = np.arange(1, len(best) + 1)
+    return rank
+
+
+def fit_schedule(speed: np.ndarray, ratio: np.ndarray, freq: np.ndarray, degree: int = 3):
+    """Least-squares polynomials ratio(v), freq(v) (lowest order first) -> `Polynomial`.
+
+    The degree drops to (distinct speeds - 1) when there are too few speeds; needs >= 2."""
+    speed = np.asarray(speed, dtype=float)
+    distinct = np.unique(speed)
+    if len(distinct) < 2:
+        raise ValueError(f"schedule fit: need points at >= 2 speeds, got {distinct.tolist()}")
+    deg = min(degree, len(distinct) - 1)
+    basis = speed[:, None] ** np.arange(deg + 1)
+    rc = np.linalg.lstsq(basis, np.asarray(ratio, dtype=float), rcond=None)[0]
+    fc = np.linalg.lstsq(basis, np.asarray(freq, dtype=float), rcond=None)[0]
+    return Polynomial(
+        ratio_coef=tuple(float(c) for c in rc),
+        freq_coef=tuple(float(c) for c in fc),
+        speed_range=(float(distinct[0]), float(distinct[-1])),
+    )
+
+
+def score_table(grid: Mapping[str, np.ndarray], raw: Mapping[str, np.ndarray], k: int) -> dict:
+    """grid.csv columns: the grid, raw and normalized costs, score, fell, rank (0 = not top)."""
+    fell = np.asarray(raw["fell"], dtype=bool)
+    norm = normalize_costs(raw, fell)
+    score = scores(norm, fell)
+    table = dict(grid) | {c: np.asarray(raw[c]) for c in ("mean_speed", *COST_NAMES)}
+    table |= norm | {"score": score, "fell": fell.astype(int)}
+    table["rank"] = top_ranks(np.asarray(grid["speed"]), score, fell, k)
+    return table
+
+
+# --- tables ----------------------------------------------------------------------------------
+def format_value(v: Any) -> str:
+    if isinstance(v, (float, np.floating)):
+        return "nan" if not math.isfinite(v) else f"{float(v):.6g}"
+    return str(v.item() if isinstance(v, np.generic) else v)
+
+
+def write_table(path: str | Path, cols: Mapping[str, Sequence], rows: Sequence[int] | None = None):
+    """Write columns (equal length) as CSV atomically, optionally only the given rows."""
+    names = list(cols)
+    n = len(next(iter(cols.values()))) if cols else 0
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(names)
+    for i in rows if rows is not None else range(n):
+        w.writerow([format_value(cols[c][i]) for c in names])
+    atomic_write_text(path, buf.getvalue())
+
+
+def read_table(path: str | Path, need: Sequence[str]) -> dict[str, np.ndarray]:
+    """Read a CSV into float columns (where numeric); ValueError if a needed column is missing."""
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    have = list(rows[0]) if rows else []
+    missing = [c for c in need if c not in have]
+    if not rows or missing:
+        raise ValueError(f"table {path}: needs columns {list(need)}, missing {missing or need}")
+    out = {}
+    for c in have:
+        vals = [r[c] for r in rows]
+        try:
+            out[c] = np.asarray([float(x) for x in vals])
+        except ValueError:
+            out[c] = np.asarray(vals)
+    return out
+
+
+# --- running ---------------------------------------------------------------------------------
+def chunks_by_settle(settle: np.ndarray, max_worlds: int) -> list[np.ndarray]:
+    """Indices in settle order, cut into chunks of <= max_worlds (short rollouts together)."""
+    if max_worlds < 1:
+        raise ValueError(f"max_worlds={max_worlds}: need >= 1")
+    order = np.argsort(settle, kind="stable")
+    return [order[i : i + max_worlds] for i in range(0, len(order), max_worlds)]
+
+
+def map_chunks(
+    fn: Callable[..., dict[str, np.ndarray]],
+    policy: ActorPolicy,
+    jobs: list[dict[str, Any]],
+    steps: list[int],
+    label: str,
+    progress: bool = True,
+    ray_address: str | None = None,
+) -> list[dict[str, np.ndarray]]:
+    """Run fn(policy, **job) for every job, locally in turn or as Ray tasks; with a progress bar
+    over world-steps (`steps[i]` per world of job i)."""
+    sizes = [len(j["speed"]) for j in jobs]
+    total = sum(n * s for n, s in zip(sizes, steps, strict=True))
+    with Progress(disable=not progress) as bar:
+        task = bar.add_task(f"{label}: 0/{sum(sizes)} rollouts", total=total)
+        done_worlds = 0
+
+        def finish(i: int) -> None:
+            nonlocal done_worlds
+            done_worlds += sizes[i]
+            bar.update(task, description=f"{label}: {done_worlds}/{sum(sizes)} rollouts")
+
+        if ray_address is not None:
+            outs = _map_ray(fn, policy, jobs, ray_address, bar, task, sizes, steps, finish)
+            return outs
+        outs = []
+        for i, job in enumerate(jobs):
+            outs.append(fn(policy, **job, on_step=lambda n=sizes[i]: bar.advance(task, n)))
+            finish(i)
+        return outs
+
+
+def _map_ray(fn, policy, jobs, address, bar, task, sizes, steps, finish) -> list:
+    try:
+        import ray
+    except ImportError as e:
+        raise ImportError(
+            "--ray-address needs Ray: pip install 'cassie_dash[ray]' (or run without it)"
+        ) from e
+    if not ray.is_initialized():
+        ray.init(address=None if address == "local" else address, log_to_driver=False)
+    remote = ray.remote(num_cpus=jobs[0]["cfg"].nthread)(fn)
+    pref = ray.put(policy)
+    pending = {remote.remote(pref, **job): i for i, job in enumerate(jobs)}
+    outs: list = [None] * len(jobs)
+    while pending:
+        ready, _ = ray.wait(list(pending), num_returns=1)
+        i = pending.pop(ready[0])
+        outs[i] = ray.get(ready[0])
+        bar.advance(task, sizes[i] * steps[i])
+        finish(i)
+    return outs
+
+
+def concat(parts: list[dict[str, np.ndarray]], idx: list[np.ndarray], m: int) -> dict:
+    """Reassemble per-chunk columns into grid order."""
+    out = {}
+    for k in parts[0]:
+        first = np.asarray(parts[0][k])
+        col = np.empty((m, *first.shape[1:]), dtype=first.dtype)
+        for p, ix in zip(parts, idx, strict=True):
+            col[ix] = p[k]
+        out[k] = col
+    return out
+
+
+def simulate_grid(
+    policy: ActorPolicy,
+    grid: Mapping[str, np.ndarray],
+    cfg: SearchConfig,
+    progress: bool = True,
+    ray_address: str | None = None,
+) -> dict[str, np.ndarray]:
+    """Raw costs (plus mean_speed, fell, settle) of every grid combination, in grid order."""
+    settle = settle_steps(grid["speed"], cfg)
+    idx = chunks_by_settle(settle, cfg.max_worlds)
+    jobs = [
+        dict(speed=grid["speed"][i], ratio=grid["ratio"][i], freq=grid["freq"][i],
+             settle=settle[i], cfg=cfg)
+        for i in idx
+    ]  # fmt: skip
+    steps = [int(settle[i].max()) + cfg.window for i in idx]
+    parts = map_chunks(chunk_costs, policy, jobs, steps, "search", progress, ray_address)
+    return concat(parts, idx, len(settle)) | {"settle_steps": settle}
+
+
+def validate(cfg: SearchConfig, allowed: tuple[float, float]) -> None:
+    """ValueError on settings that cannot make a search."""
+    check_speeds(speed_values(cfg.speed_min, cfg.speed_max, cfg.speed_step).tolist(), allowed)
+    for name, lo in (("window", 1), ("settle_min", 1), ("settle_max", 1), ("top_k", 1)):
+        if getattr(cfg, name) < lo:
+            raise ValueError(f"SearchConfig.{name}={getattr(cfg, name)}: need >= {lo}")
+    if not 0.0 <= cfg.ramp_frac <= 1.0:
+        raise ValueError(f"SearchConfig.ramp_frac={cfg.ramp_frac}: allowed range [0, 1]")
+    if not 0 <= cfg.degree <= 5:
+        raise ValueError(f"SearchConfig.degree={cfg.degree}: allowed range [0, 5]")
+    substeps_for(cfg.physics_dt)
+
+
+@dataclass
+class SearchResult:
+    """What a search produced."""
+
+    table: dict[str, np.ndarray]
+    """grid.csv columns."""
+    schedule: Polynomial | None
+    """The fitted schedule (None if fewer than 2 speeds had a surviving combination)."""
+    paths: dict[str, str]
+    """Output files by name."""
+
+
+def run_search(
+    policy: ActorPolicy,
+    cfg: SearchConfig,
+    out: str | Path,
+    progress: bool = True,
+    ray_address: str | None = None,
+) -> SearchResult:
+    """Search, then write grid.csv, top5.csv, schedule.json and schedule.png into `out`."""
+    from cassie_dash.analysis.figures import schedule_figure
+
+    validate(cfg, trained_speed_range(policy))
+    out = Path(out)
+    grid = gait_grid(cfg)
+    raw = simulate_grid(policy, grid, cfg, progress, ray_address)
+    table = score_table(grid, raw, cfg.top_k) | {"settle_steps": raw["settle_steps"]}
+    paths = {"grid": str(out / "grid.csv"), "top5": str(out / "top5.csv")}
+    write_table(paths["grid"], table)
+    top = np.flatnonzero(table["rank"] > 0)
+    top = top[np.lexsort((table["rank"][top], table["speed"][top]))]
+    first = ["speed", "rank", "ratio", "freq", "score"]
+    write_table(paths["top5"], {c: table[c] for c in first} | table, rows=top)
+    schedule = None
+    if len(np.unique(table["speed"][top])) >= 2:
+        s = table["speed"][top]
+        schedule = fit_schedule(s, table["ratio"][top], table["freq"][top], cfg.degree)
+        paths["schedule"] = str(out / "schedule.json")
+        paths["figure"] = str(out / "schedule.png")
+        schedule.save(paths["schedule"])
+        top_pts = {c: table[c][top] for c in ("speed", "ratio", "freq")}
+        schedule_figure(paths["figure"], top_pts, schedule, (cfg.speed_min, cfg.speed_max))
+    return SearchResult(table=table, schedule=schedule, paths=paths)
+
+
+def with_overrides(cfg: SearchConfig, **kw: Any) -> SearchConfig:
+    """`dataclasses.replace` that ignores None values."""
+    return replace(cfg, **{k: v for k, v in kw.items() if v is not None})

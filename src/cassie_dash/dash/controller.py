@@ -1,0 +1,415 @@
+"""The 100 m dash state machine, batched over trial worlds (one world per trial).
+
+Stages (PRIOR_ART §1), each stage's start time logged per world (controller time, 0 = start):
+  0 stand       the standing policy holds Cassie behind the start line for `stand_s`;
+  1 accelerate  start signal: the race clock starts; the running policy takes over at the start
+                phase; the speed command ramps 0 -> `speed` over `accel_s`;
+  2 run         the command holds `speed`, gait from the schedule;
+  3 decelerate  the pelvis crossed `distance`: the race clock stops (interpolated between policy
+                steps); the command ramps to 0 (stepping in place) over `decel_s`, then `settle_s`;
+  4 stop        stop signal: `immediate` switches to the standing policy at once; `apex` waits for
+                a foot's apex phase; `apex-neg` commands `neg_speed` and waits at least `neg_min_s`
+                and then for an apex; the standing policy then holds for `hold_s`.
+A trial succeeds if no fall (the task's termination: height, tilt, non-foot contact) happens
+and at the end both feet are loaded, the pelvis speed is below `still_speed` and both feet are
+past the line. Each policy's LSTM state is reset when it takes over, for the switching worlds
+only. Per step the controller reads `env._state` (base_pos, base_vel_h, foot_pos, foot_force).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+
+from cassie_dash.dash.phases import GaitPhases
+from cassie_dash.gait.schedule import FREQ_RANGE, GaitSchedule, resolve
+
+STAGES = ("stand", "accelerate", "run", "decelerate", "stop")
+"""The five stages, in order; index = stage code. `DONE` follows."""
+DONE = len(STAGES)
+EVENTS = ("stand", "accelerate", "run", "decelerate", "stop", "switch", "end")
+"""Columns of `DashOutcome.times`: the five stage starts, the standing takeover, the end."""
+STOP_STRATEGIES = ("immediate", "apex", "apex-neg")
+REASONS = ("", "fell", "timeout", "short", "contact", "moving")
+"""Failure reasons (code = index): none, fell, never finished, a foot not past the line, a foot
+unloaded at the end, pelvis still moving at the end."""
+RUN, STAND = 0, 1
+_EPS = 1e-6
+
+
+@dataclass(frozen=True)
+class DashConfig:
+    """The dash: target speed, stop strategy and the timing of the five stages."""
+
+    speed: float = 4.0
+    """Target speed command [m/s], in (0, 5] (the running policy's training range)."""
+    stop: str = "apex-neg"
+    """Stop strategy: 'immediate', 'apex' or 'apex-neg'."""
+    schedule: str = "hand"
+    """Gait schedule: 'hand', 'optimized' or a schedule JSON file."""
+    distance: float = 100.0
+    """Finish line: pelvis x [m]."""
+    start_x: float = -0.5
+    """Pelvis start x [m] (feet behind the start line at x = 0)."""
+    stand_s: float = 2.0
+    """Stage 1: standing before the start signal [s]."""
+    accel_s: float = 2.0
+    """Stage 2: duration of the linear speed-command ramp 0 -> speed [s]."""
+    decel_s: float = 2.0
+    """Stage 4: duration of the linear ramp speed -> 0 after the finish line [s]."""
+    settle_s: float = 1.0
+    """Stage 4: stepping in place at 0 m/s after the ramp, before the stop signal [s]."""
+    neg_speed: float = -0.2
+    """'apex-neg': speed command while waiting for the apex [m/s], in [-1, 0]."""
+    neg_min_s: float = 0.5
+    """'apex-neg': least time at the negative command before an apex may switch [s]."""
+    hold_s: float = 3.0
+    """Stage 5: standing after the switch before success is judged [s]."""
+    max_race_s: float = 60.0
+    """A trial not past the finish line this long after the start signal fails [s]."""
+    still_speed: float = 0.05
+    """Success: pelvis speed at the end below this [m/s]."""
+    contact_force: float = 20.0
+    """Success: each foot's vertical GRF at the end above this [N]."""
+
+    def __post_init__(self) -> None:
+        if not (0.0 < self.speed <= 5.0):
+            raise ValueError(f"speed={self.speed} m/s: allowed range (0, 5]")
+        if self.stop not in STOP_STRATEGIES:
+            raise ValueError(f"stop={self.stop!r}: allowed {', '.join(STOP_STRATEGIES)}")
+        checks = {
+            "distance": (self.distance, 0.01, 1000.0),
+            "start_x": (self.start_x, -10.0, 0.0),
+            "stand_s": (self.stand_s, 0.0, 600.0),
+            "accel_s": (self.accel_s, 0.0, 600.0),
+            "decel_s": (self.decel_s, 0.0, 600.0),
+            "settle_s": (self.settle_s, 0.0, 600.0),
+            "neg_speed": (self.neg_speed, -1.0, 0.0),
+            "neg_min_s": (self.neg_min_s, 0.0, 60.0),
+            "hold_s": (self.hold_s, 0.0, 600.0),
+            "max_race_s": (self.max_race_s, 0.1, 3600.0),
+            "still_speed": (self.still_speed, 0.0, 10.0),
+            "contact_force": (self.contact_force, 0.0, 1000.0),
+        }
+        for name, (v, lo, hi) in checks.items():
+            if not (lo <= v <= hi) or not math.isfinite(v):
+                raise ValueError(f"DashConfig.{name}={v}: allowed range [{lo}, {hi}]")
+
+
+def strategy_codes(names: Sequence[str]) -> torch.Tensor:
+    """Stop strategy names -> (N,) codes (index into STOP_STRATEGIES)."""
+    bad = [s for s in names if s not in STOP_STRATEGIES]
+    if bad:
+        raise ValueError(f"stop strategy {bad[0]!r}: allowed {', '.join(STOP_STRATEGIES)}")
+    return torch.tensor([STOP_STRATEGIES.index(s) for s in names], dtype=torch.long)
+
+
+def place_at_start(env: Any, x0: float) -> None:
+    """Reset every world, then move the pelvis to x = x0, y = 0 at rest (start behind the line)."""
+    env.reset()
+    s = env.sim.read()
+    n = env.num_envs
+    qpos, qvel = s.qpos.clone(), torch.zeros_like(s.qvel)
+    qpos[:, 0], qpos[:, 1] = x0, 0.0
+    env.sim.reset(torch.arange(n), qpos, qvel, env.neutral.expand(n, 10))
+    env.prev_base_vel = torch.zeros(n, 3)
+    env._state = env._make_state(env.sim.read())
+    env._obs = env._observe(env._state)
+
+
+@dataclass
+class DashRecord:
+    """Per-step records after each policy step (time = (k + 1) dt since the controller start)."""
+
+    time: torch.Tensor  # (T,)
+    x: torch.Tensor  # (T, N) pelvis x [m]
+    speed: torch.Tensor  # (T, N) pelvis forward speed [m/s]
+    cmd: torch.Tensor  # (T, N) speed command applied in the step [m/s]
+    stage: torch.Tensor  # (T, N) stage code during the step (DONE after the end)
+    mode: torch.Tensor  # (T, N) active policy: RUN 0, STAND 1
+    qpos: torch.Tensor | None  # (T, nq) of the recorded world, for rendering
+
+
+@dataclass
+class DashOutcome:
+    """Per-world results."""
+
+    success: torch.Tensor  # (N,) bool
+    finish_time: torch.Tensor  # (N,) race time at the finish line [s], NaN if not reached
+    times: torch.Tensor  # (N, len(EVENTS)) controller time of each event [s], NaN if not reached
+    fell_stage: torch.Tensor  # (N,) stage code where it fell, -1 if it did not
+    reason: torch.Tensor  # (N,) failure reason code (REASONS), 0 on success
+    strategy: torch.Tensor  # (N,) stop strategy code
+    distance: float
+    record: DashRecord | None = None
+
+    @property
+    def avg_speed(self) -> torch.Tensor:
+        """(N,) distance / race time [m/s] (NaN if the line was not reached)."""
+        return self.distance / self.finish_time
+
+    def rows(self) -> list[dict[str, Any]]:
+        """One dict per trial (the trials.csv columns)."""
+        out = []
+        for i in range(int(self.success.numel())):
+            row: dict[str, Any] = {
+                "trial": i,
+                "time_s": float(self.finish_time[i]),
+                "avg_speed": float(self.avg_speed[i]),
+                "success": bool(self.success[i]),
+                "stop": STOP_STRATEGIES[int(self.strategy[i])],
+            }
+            row |= {f"t_{e}": float(self.times[i, j]) for j, e in enumerate(EVENTS)}
+            fs = int(self.fell_stage[i])
+            row["fell_stage"] = STAGES[fs] if fs >= 0 else ""
+            row["fail_reason"] = REASONS[int(self.reason[i])]
+            out.append(row)
+        return out
+
+
+class DashController:
+    """Runs the five-stage dash on a RunTask-like env with a running and a standing policy."""
+
+    def __init__(
+        self,
+        env: Any,
+        run_policy: Any,
+        stand_policy: Any,
+        phases: GaitPhases,
+        cfg: DashConfig = DashConfig(),
+        schedule: GaitSchedule | None = None,
+        strategies: Sequence[str] | None = None,
+        place_start: Callable[[Any, float], None] = place_at_start,
+        record_world: int | None = None,
+    ) -> None:
+        n = env.num_envs
+        self.env, self.run_policy, self.stand_policy = env, run_policy, stand_policy
+        self.cfg, self.phases = cfg, phases
+        self.schedule = schedule or resolve(cfg.schedule)
+        names = list(strategies) if strategies is not None else [cfg.stop] * n
+        if len(names) != n:
+            raise ValueError(f"strategies: {len(names)} given for {n} worlds")
+        self.strategy = strategy_codes(names)
+        self.place_start = place_start
+        self.record_world = record_world
+        self.dt = float(env.policy_dt)
+        self.apex = torch.tensor(phases.apex_phase, dtype=torch.float32)
+        self.stage = torch.zeros(n, dtype=torch.long)
+        self.mode = torch.full((n,), STAND, dtype=torch.long)
+        self.failed = torch.zeros(n, dtype=torch.bool)
+        self.reason = torch.zeros(n, dtype=torch.long)
+        self.fell_stage = torch.full((n,), -1, dtype=torch.long)
+        self.times = torch.full((n, len(EVENTS)), float("nan"))
+        self.finish_time = torch.full((n,), float("nan"))
+        self.success = torch.zeros(n, dtype=torch.bool)
+        self.k = 0
+        self._rec: dict[str, list[torch.Tensor]] = {f: [] for f in DashRecord.__annotations__}
+
+    # --- helpers ---------------------------------------------------------------------------------
+    @property
+    def active(self) -> torch.Tensor:
+        """(N,) worlds still in the dash (not finished, not failed)."""
+        return (self.stage < DONE) & ~self.failed
+
+    @property
+    def done(self) -> bool:
+        return not bool(self.active.any())
+
+    def max_steps(self) -> int:
+        """Upper bound on the steps of a dash (time-out, ramps, the longest apex wait, hold)."""
+        c = self.cfg
+        total = c.stand_s + c.max_race_s + c.decel_s + c.settle_s + c.neg_min_s + c.hold_s
+        return math.ceil((total + 1.0 / FREQ_RANGE[0]) / self.dt) + 10  # + slowest cycle
+
+    def expected_steps(self) -> int:
+        """Steps of a dash at the target speed (for progress bars)."""
+        c = self.cfg
+        race = c.distance / c.speed + 0.5 * c.accel_s
+        total = c.stand_s + race + c.decel_s + c.settle_s + c.neg_min_s + c.hold_s
+        return math.ceil(total / self.dt)
+
+    def _ev(self, name: str) -> torch.Tensor:
+        return self.times[:, EVENTS.index(name)]
+
+    def _set_ev(self, name: str, mask: torch.Tensor, t: float) -> None:
+        self.times[mask, EVENTS.index(name)] = t
+
+    def _switch(self, mask: torch.Tensor, mode: int) -> None:
+        """Hand worlds `mask` to the running or standing policy (fresh LSTM state for them)."""
+        if not bool(mask.any()):
+            return
+        self.mode[mask] = mode
+        if mode == RUN:
+            self.run_policy.reset(mask.clone())
+            phase = self.env.phase.clone()
+            phase[mask] = self.phases.start_phase
+            self.env.phase = phase
+        else:
+            self.stand_policy.reset(mask.clone())
+
+    def _fail(self, mask: torch.Tensor, reason: str) -> None:
+        self.failed |= mask
+        self.reason[mask] = REASONS.index(reason)
+
+    def _at_apex(self, prev: torch.Tensor, now: torch.Tensor) -> torch.Tensor:
+        """(N,) a foot passed its apex phase during the last step (left: phase, right: +0.5)."""
+        feet_prev = torch.stack([prev, prev + 0.5], -1)
+        feet_now = torch.stack([now, now + 0.5], -1)
+        step = torch.remainder(feet_now - feet_prev, 1.0)
+        to_apex = torch.remainder(self.apex - feet_prev, 1.0)
+        return ((to_apex <= step) & (step > 0) & (step < 0.5)).any(-1)
+
+    # --- the state machine ---------------------------------------------------------------------
+    def start(self) -> None:
+        """Place every world behind the line; the standing policy starts (stage 0)."""
+        self.env.auto_reset = False
+        self.place_start(self.env, self.cfg.start_x)
+        self.run_policy.reset()
+        self.stand_policy.reset()
+        self._set_ev("stand", torch.ones_like(self.failed), 0.0)
+        self._phase_prev = self.env.phase.clone()
+
+    def _transitions(self, t: float) -> None:
+        """Stage changes due at time t (in stage order, so zero-length stages chain)."""
+        c, act = self.cfg, self.active
+        go = act & (self.stage == 0) & (t >= c.stand_s - _EPS)
+        self.stage[go] = 1
+        self._set_ev("accelerate", go, t)
+        self._switch(go, RUN)
+        go = act & (self.stage == 1) & (t - self._ev("accelerate") >= c.accel_s - _EPS)
+        self.stage[go] = 2
+        self._set_ev("run", go, t)
+        go = act & (self.stage == 3) & (t - self._ev("decelerate") >= c.decel_s + c.settle_s - _EPS)
+        self.stage[go] = 4
+        self._set_ev("stop", go, t)
+        now = go & (self.strategy == STOP_STRATEGIES.index("immediate"))
+        waiting = act & (self.stage == 4) & self._ev("switch").isnan() & ~now
+        neg = self.strategy == STOP_STRATEGIES.index("apex-neg")
+        min_wait = torch.where(neg, c.neg_min_s, 0.0)
+        ready = t - self._ev("stop") >= min_wait - _EPS
+        go = now | (waiting & ready & self._at_apex(self._phase_prev, self.env.phase))
+        self._set_ev("switch", go, t)
+        self._switch(go, STAND)
+        go = act & (self.stage == 4) & (t - self._ev("switch") >= c.hold_s - _EPS)
+        if bool(go.any()):
+            self._judge(go)
+            self.stage[go] = DONE
+            self._set_ev("end", go, t)
+        late = act & ((self.stage == 1) | (self.stage == 2))
+        self._fail(late & (t - self._ev("accelerate") > c.max_race_s), "timeout")
+
+    def _judge(self, mask: torch.Tensor) -> None:
+        """Success test at the end of the hold for worlds `mask`."""
+        c, st = self.cfg, self.env._state
+        past = (st.foot_pos[:, :, 0] > c.distance).all(-1) & (st.base_pos[:, 0] > c.distance)
+        loaded = (st.foot_force[:, :, 2] > c.contact_force).all(-1)
+        still = st.base_vel_h.norm(dim=-1) < c.still_speed
+        self._fail(mask & ~still, "moving")
+        self._fail(mask & ~loaded, "contact")
+        self._fail(mask & ~past, "short")
+        self.success |= mask & past & loaded & still
+
+    def _commands(self, t: float) -> torch.Tensor:
+        """(N,) speed command for the step starting at time t."""
+        c, stage = self.cfg, self.stage
+        up = (t - self._ev("accelerate") + self.dt) / c.accel_s if c.accel_s > 0 else 1.0
+        down = (t - self._ev("decelerate") + self.dt) / c.decel_s if c.decel_s > 0 else 1.0
+        up = torch.nan_to_num(torch.as_tensor(up, dtype=torch.float32)).clamp(0.0, 1.0)
+        down = torch.nan_to_num(torch.as_tensor(down, dtype=torch.float32)).clamp(0.0, 1.0)
+        speed = torch.zeros(stage.shape[0])
+        speed = torch.where(stage == 1, c.speed * up, speed)
+        speed = torch.where(stage == 2, torch.full_like(speed, c.speed), speed)
+        speed = torch.where(stage == 3, c.speed * (1.0 - down), speed)
+        neg = (stage == 4) & (self.strategy == STOP_STRATEGIES.index("apex-neg"))
+        neg &= self._ev("switch").isnan()
+        return torch.where(neg, torch.full_like(speed, c.neg_speed), speed)
+
+    def step(self) -> None:
+        """One policy step of every world."""
+        env, t = self.env, self.k * self.dt
+        self._transitions(t)
+        speed = self._commands(t)
+        ratio, freq = self.schedule(speed.clamp(min=0.0))
+        env.set_commands(speed, ratio, freq)  # also refreshes the observation (phase, commands)
+        obs = env.get_observations()["policy"]
+        run = self.mode == RUN
+        action = torch.zeros(self.stage.shape[0], 10)
+        with torch.no_grad():
+            if bool(run.any()):
+                action = torch.where(run[:, None], self.run_policy.act(obs), action)
+            if bool((~run).any()):
+                a = self.stand_policy.act(obs[:, :35])
+                action = torch.where(run[:, None], action, a)
+        x_prev = env._state.base_pos[:, 0].clone()
+        self._phase_prev = env.phase.clone()
+        stage_before, act = self.stage.clone(), self.active
+        _, _, _, extras = env.step(action)
+        st = env._state
+        fell = act & extras["terminated"].bool()
+        self.fell_stage[fell] = stage_before[fell]
+        self._fail(fell, "fell")
+        x, d = st.base_pos[:, 0], self.cfg.distance
+        cross = self.active & ((self.stage == 1) | (self.stage == 2)) & (x_prev < d) & (x >= d)
+        if bool(cross.any()):
+            frac = ((d - x_prev) / (x - x_prev).clamp(min=1e-9)).clamp(0.0, 1.0)
+            race = t + self.dt * frac - self._ev("accelerate")
+            self.finish_time = torch.where(cross, race, self.finish_time)
+            self.stage[cross] = 3
+            self._set_ev("decelerate", cross, t + self.dt)
+        self.k += 1
+        self._record(t + self.dt, st, speed, stage_before)
+
+    def _record(self, t: float, st: Any, cmd: torch.Tensor, stage: torch.Tensor) -> None:
+        r = self._rec
+        r["time"].append(torch.tensor(t))
+        r["x"].append(st.base_pos[:, 0].clone())
+        r["speed"].append(st.base_vel_h[:, 0].clone())
+        r["cmd"].append(cmd.clone())
+        r["stage"].append(stage.clone())
+        r["mode"].append(self.mode.clone())
+        if self.record_world is not None:
+            r["qpos"].append(self.env.sim.read().qpos[self.record_world].clone())
+
+    def run(self, progress: bool = False) -> DashOutcome:
+        """Start, step until every world has finished or failed, and collect the outcome."""
+        from rich.progress import Progress
+
+        self.start()
+        limit = self.max_steps()
+        with Progress(disable=not progress, transient=True) as bar:
+            expected = self.expected_steps()
+            task = bar.add_task("dash", total=expected)
+            while not self.done and self.k < limit:
+                self.step()
+                if self.k % 20 == 0 and not self.done:
+                    stage = _stage_name(int(self.stage[self.active].min()))
+                    bar.update(task, completed=min(self.k, expected), description=f"dash: {stage}")
+        self._fail(self.active, "timeout")
+        return self.outcome()
+
+    def outcome(self) -> DashOutcome:
+        r = self._rec
+        rec = None
+        if r["time"]:
+            rec = DashRecord(
+                **{k: torch.stack(v) for k, v in r.items() if k != "qpos"},
+                qpos=torch.stack(r["qpos"]) if r["qpos"] else None,
+            )
+        return DashOutcome(
+            success=self.success & ~self.failed,
+            finish_time=self.finish_time.clone(),
+            times=self.times.clone(),
+            fell_stage=self.fell_stage.clone(),
+            reason=self.reason.clone(),
+            strategy=self.strategy.clone(),
+            distance=self.cfg.distance,
+            record=rec,
+        )
+
+
+def _stage_name(code: int) -> str:
+    return STAGES[code] if 0 <= code < DONE else "done"

@@ -1,0 +1,105 @@
+"""Figures of the dash layer (matplotlib Agg, written atomically as PNG)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from cassie_dash.io import atomic_write  # noqa: E402
+
+
+def save_figure(fig: Any, path: str | Path, dpi: int = 120) -> None:
+    """Save a figure as PNG atomically and close it."""
+    atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=dpi))
+    plt.close(fig)
+
+
+def _binned(x: np.ndarray, y: np.ndarray, bins: int = 50) -> tuple[np.ndarray, np.ndarray]:
+    """Median of y in equal bins of x in [0, 1)."""
+    edges = np.linspace(0.0, 1.0, bins + 1)
+    k = np.clip(np.digitize(x, edges) - 1, 0, bins - 1)
+    med = np.array([np.median(y[k == b]) if np.any(k == b) else np.nan for b in range(bins)])
+    return 0.5 * (edges[1:] + edges[:-1]), med
+
+
+def plot_phase_grf(
+    phase: np.ndarray, grf: np.ndarray, crossings: tuple[float, float], path: str | Path
+) -> None:
+    """Vertical GRF of both feet vs the left-foot phase, with the crossing phases.
+
+    phase (M,), grf (M, 2) over valid steps; crossings = (left-loading = start, right-loading)."""
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for f, (name, col) in enumerate((("left", "tab:blue"), ("right", "tab:orange"))):
+        ax.scatter(phase, grf[:, f], s=2, alpha=0.15, color=col)
+        c, m = _binned(phase, grf[:, f])
+        ax.plot(c, m, color=col, lw=2, label=f"{name} foot (median)")
+    labels = ("start phase (left loading)", "right loading")
+    for x, lab, ls in zip(crossings, labels, ("-", "--"), strict=True):
+        if np.isfinite(x):
+            ax.axvline(x, color="k", ls=ls, lw=1.2, label=f"{lab}: {x:.3f}")
+    ax.set_xlabel("phase (left foot) [cycles]")
+    ax.set_ylabel("vertical GRF [N]")
+    ax.set_xlim(0, 1)
+    ax.set_title("Stepping in place: GRF crossings")
+    ax.legend(fontsize=8, loc="upper right")
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
+def plot_phase_height(
+    foot_phase: np.ndarray, z: np.ndarray, apex: tuple[float, float], path: str | Path
+) -> None:
+    """Foot height vs each foot's own phase, with the apex phases. foot_phase, z: (M, 2)."""
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for f, (name, col) in enumerate((("left", "tab:blue"), ("right", "tab:orange"))):
+        ax.scatter(foot_phase[:, f], z[:, f], s=2, alpha=0.15, color=col)
+        c, m = _binned(foot_phase[:, f], z[:, f])
+        ax.plot(c, m, color=col, lw=2, label=f"{name} foot (median)")
+        ax.axvline(apex[f], color=col, ls="--", lw=1.2, label=f"{name} apex: {apex[f]:.3f}")
+    ax.set_xlabel("phase (own foot) [cycles]")
+    ax.set_ylabel("foot height [m]")
+    ax.set_xlim(0, 1)
+    ax.set_title("Stepping in place: swing apex")
+    ax.legend(fontsize=8, loc="upper left")
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
+def plot_speed(
+    time: np.ndarray,
+    speed: np.ndarray,
+    cmd: np.ndarray,
+    switches: list[tuple[float, str]],
+    finish: float,
+    path: str | Path,
+    others: np.ndarray | None = None,
+) -> None:
+    """Forward speed vs race time (0 = start signal) of one trial.
+
+    time (T,), speed (T,), cmd (T,); switches = [(time, label)] of policy switches (dots);
+    finish = race time at the finish line (vertical line; NaN = none); others (T, M) faint."""
+    fig, ax = plt.subplots(figsize=(9, 4))
+    if others is not None and others.size:
+        ax.plot(time, others, color="0.75", lw=0.6)
+    ax.plot(time, cmd, color="tab:gray", ls="--", lw=1.2, label="speed command")
+    ax.plot(time, speed, color="tab:blue", lw=1.2, label="pelvis forward speed")
+    for t, label in switches:
+        if np.isfinite(t):
+            v = float(np.interp(t, time, speed))
+            ax.plot([t], [v], "o", ms=7, color="tab:red", zorder=5)
+            ax.annotate(label, (t, v), textcoords="offset points", xytext=(4, 8), fontsize=8)
+    if np.isfinite(finish):
+        ax.axvline(finish, color="k", lw=1.2, label=f"finish line: {finish:.2f} s")
+    ax.set_xlabel("race time [s] (0 = start signal)")
+    ax.set_ylabel("forward speed [m/s]")
+    ax.set_title("100 m dash")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="upper left")
+    fig.tight_layout()
+    save_figure(fig, path)

@@ -1,0 +1,291 @@
+"""Transition phases of the running policy, measured while it steps in place (PRIOR_ART §1).
+
+* start phase: the circular median of the (left-foot) clock phase at which the two feet's
+  vertical ground reaction forces cross while carrying load. The crossings come in two kinds,
+  half a cycle apart: "left loading" (F_L rises above F_R) and "right loading". The dash starts
+  the running policy at the left-loading median (both medians are stored).
+* apex phases: per foot, the circular median, in that foot's own phase (left = phase, right =
+  phase + 0.5), of the phase of the foot's maximum height within each of its swings. A swing is a
+  complete run of steps with the foot unloaded (GRF below `contact_force`); if a foot shows too
+  few such swings (a shuffling gait) the clock's swing windows are used instead (recorded).
+
+Crossing phases are linearly interpolated between policy steps, apexes refined by a parabola
+through the highest sample and its neighbours. The result is stored as JSON next to the policy.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from cassie_dash.gait import clock
+from cassie_dash.io import atomic_write_text
+
+PHASES_FORMAT = "cassie_dash.phases/1"
+MIN_SWINGS = 3
+"""Fewer contact-detected swings per foot than this: fall back to the clock's swing windows."""
+
+
+@dataclass(frozen=True)
+class PhaseConfig:
+    """How the phases are measured."""
+
+    steps: int = 1200
+    """Policy steps recorded per world (the paper: 1200), settle included."""
+    settle_steps: int = 80
+    """First steps left out of the statistics (the gait settling from the reset pose)."""
+    worlds: int = 4
+    """Parallel worlds (different start perturbations)."""
+    contact_force: float = 30.0
+    """Vertical GRF above which a foot counts as loaded [N]."""
+    min_swing_steps: int = 2
+    """Shortest unloaded run that counts as a swing [policy steps]."""
+    seed: int = 0
+    """Seed of the environment's generator (start perturbations)."""
+    nthread: int = 2
+    """Simulator threads."""
+
+    def __post_init__(self) -> None:
+        checks = {
+            "steps": (self.steps, 10, 1_000_000),
+            "worlds": (self.worlds, 1, 4096),
+            "contact_force": (self.contact_force, 0.0, 1000.0),
+            "min_swing_steps": (self.min_swing_steps, 1, 1000),
+            "nthread": (self.nthread, 1, 1024),
+        }
+        for name, (v, lo, hi) in checks.items():
+            if not lo <= v <= hi:
+                raise ValueError(f"PhaseConfig.{name}={v}: allowed range [{lo}, {hi}]")
+        if not 0 <= self.settle_steps < self.steps - 1:
+            raise ValueError(
+                f"PhaseConfig.settle_steps={self.settle_steps}: allowed range [0, steps - 2]"
+            )
+
+
+@dataclass(frozen=True)
+class GaitPhases:
+    """The dash's transition phases of one running policy (all in cycles, [0, 1))."""
+
+    start_phase: float
+    """Left-foot clock phase the running policy starts from (left-loading GRF crossing)."""
+    apex_phase: tuple[float, float]
+    """Per foot, the foot's own phase at its swing apex (left, right)."""
+    crossing_left: float = float("nan")
+    """Median left-loading crossing phase (F_L rises above F_R), left-foot clock."""
+    crossing_right: float = float("nan")
+    """Median right-loading crossing phase, left-foot clock."""
+    n_crossings: tuple[int, int] = (0, 0)
+    """Number of (left-loading, right-loading) crossings found."""
+    n_swings: tuple[int, int] = (0, 0)
+    """Number of swings found per foot (left, right)."""
+    swing_source: str = "contact"
+    """'contact' (unloaded runs) or 'clock' (the clock's swing windows; fallback)."""
+    meta: dict[str, Any] = field(default_factory=dict)
+    """Provenance: policy path and hash, gait, steps, worlds, the regenerating command."""
+
+    def __post_init__(self) -> None:
+        values = (self.start_phase, *self.apex_phase)
+        if len(self.apex_phase) != 2 or not all(0.0 <= float(v) < 1.0 for v in values):
+            raise ValueError(
+                f"phases start={self.start_phase}, apex={self.apex_phase}: each in [0, 1)"
+            )
+
+    def save(self, path: str | Path) -> None:
+        """Write as JSON, atomically."""
+        atomic_write_text(path, json.dumps({"format": PHASES_FORMAT, **asdict(self)}, indent=2))
+
+    @classmethod
+    def load(cls, path: str | Path) -> GaitPhases:
+        """Read a phases JSON; a missing file or field gives a clear error."""
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(
+                f"phases file {path} is missing: make it with "
+                f"`cassie-dash phases --policy POLICY --out {path}`"
+            )
+        raw = json.loads(path.read_text())
+        if not isinstance(raw, dict) or raw.get("format") != PHASES_FORMAT:
+            raise ValueError(f"{path}: not a phases file (format {PHASES_FORMAT!r})")
+        for key in ("start_phase", "apex_phase"):
+            if key not in raw:
+                raise ValueError(f"{path}: missing field {key!r}")
+        return cls(
+            start_phase=float(raw["start_phase"]),
+            apex_phase=(float(raw["apex_phase"][0]), float(raw["apex_phase"][1])),
+            crossing_left=float(raw.get("crossing_left", float("nan"))),
+            crossing_right=float(raw.get("crossing_right", float("nan"))),
+            n_crossings=tuple(int(v) for v in raw.get("n_crossings", (0, 0))),
+            n_swings=tuple(int(v) for v in raw.get("n_swings", (0, 0))),
+            swing_source=str(raw.get("swing_source", "contact")),
+            meta=dict(raw.get("meta", {})),
+        )
+
+
+# --- estimation (pure numpy on (T, N, ...) traces) ------------------------------------------------
+def circular_median(x: np.ndarray) -> float:
+    """Median of phases [cycles] on the circle: unwrapped around the circular mean, in [0, 1)."""
+    x = np.asarray(x, dtype=np.float64).ravel()
+    if x.size == 0:
+        return float("nan")
+    ang = 2 * np.pi * x
+    ref = np.arctan2(np.sin(ang).mean(), np.cos(ang).mean()) / (2 * np.pi)
+    rel = np.remainder(x - ref + 0.5, 1.0) - 0.5
+    return float(np.remainder(ref + np.median(rel), 1.0))
+
+
+def _wrap_step(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Forward phase advance from a to b [cycles], in [0, 1)."""
+    return np.remainder(b - a, 1.0)
+
+
+def grf_crossings(
+    phase: np.ndarray, grf: np.ndarray, valid: np.ndarray, min_force: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Phases where F_L - F_R changes sign with both feet loaded (>= min_force at the crossing).
+
+    phase (T, N), grf (T, N, 2) vertical forces, valid (T, N). Returns (left-loading,
+    right-loading) crossing phases, linearly interpolated between steps."""
+    d = grf[..., 0] - grf[..., 1]
+    d0, d1 = d[:-1], d[1:]
+    pair = valid[:-1] & valid[1:]
+    rising = pair & (d0 < 0) & (d1 >= 0)
+    falling = pair & (d0 > 0) & (d1 <= 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.clip(d0 / (d0 - d1), 0.0, 1.0)
+    s = np.nan_to_num(s)
+    p = np.remainder(phase[:-1] + s * _wrap_step(phase[:-1], phase[1:]), 1.0)
+    load = grf[:-1, :, 0] + s * (grf[1:, :, 0] - grf[:-1, :, 0])
+    loaded = load >= min_force
+    return p[rising & loaded], p[falling & loaded]
+
+
+def swing_apexes(
+    foot_phase: np.ndarray, z: np.ndarray, swinging: np.ndarray, valid: np.ndarray, min_steps: int
+) -> np.ndarray:
+    """Phase of the highest point of each complete swing of one foot.
+
+    foot_phase, z, swinging, valid: (T, N). A swing is a run of swinging steps bounded on both
+    sides by valid stance steps (runs cut by the window edges or a fall are dropped)."""
+    T, N = z.shape
+    pad = np.zeros((1, N), dtype=bool)
+    sw = np.concatenate([pad, swinging & valid, pad]).T.ravel()  # (N * (T + 2),) world-major
+    st = np.concatenate([pad, ~swinging & valid, pad]).T.ravel()
+    zz = np.concatenate([np.zeros((1, N)), z, np.zeros((1, N))]).T.ravel()
+    ph = np.concatenate([np.zeros((1, N)), foot_phase, np.zeros((1, N))]).T.ravel()
+    starts = np.flatnonzero(sw[1:] & ~sw[:-1]) + 1
+    ends = np.flatnonzero(sw[:-1] & ~sw[1:])  # inclusive last index
+    keep = st[starts - 1] & st[ends + 1] & (ends - starts + 1 >= min_steps)
+    starts, ends = starts[keep], ends[keep]
+    if starts.size == 0:
+        return np.zeros(0)
+    seg = np.repeat(np.arange(starts.size), ends - starts + 1)
+    idx = np.concatenate([np.arange(a, b + 1) for a, b in zip(starts, ends, strict=True)])
+    order = np.lexsort((zz[idx], seg))
+    last = np.flatnonzero(np.r_[seg[order][1:] != seg[order][:-1], True])
+    k = idx[order][last]  # argmax sample of each swing
+    inner = (k > starts) & (k < ends)
+    km, kp = np.where(inner, k - 1, k), np.where(inner, k + 1, k)
+    denom = zz[km] - 2 * zz[k] + zz[kp]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        delta = np.where(inner & (denom < 0), 0.5 * (zz[km] - zz[kp]) / denom, 0.0)
+    dphi = 0.5 * _wrap_step(ph[km], ph[kp])
+    return np.remainder(ph[k] + np.clip(delta, -0.5, 0.5) * dphi, 1.0)
+
+
+def estimate_phases(
+    phase: np.ndarray,
+    grf: np.ndarray,
+    foot_z: np.ndarray,
+    valid: np.ndarray,
+    ratio: float,
+    contact_force: float = 30.0,
+    min_swing_steps: int = 2,
+) -> GaitPhases:
+    """Start and apex phases from traces: phase (T, N) left-foot clock, grf (T, N, 2) vertical
+    forces, foot_z (T, N, 2) foot heights, valid (T, N) steps to use, ratio the swing ratio."""
+    phase, grf, foot_z = (np.asarray(a, dtype=np.float64) for a in (phase, grf, foot_z))
+    valid = np.asarray(valid, dtype=bool)
+    left, right = grf_crossings(phase, grf, valid, contact_force)
+    if left.size == 0:
+        raise ValueError(
+            "no loaded GRF crossings found: the policy does not step in place on both feet"
+        )
+    foot_ph = np.stack([phase, np.remainder(phase + clock.RIGHT_OFFSET, 1.0)], axis=-1)
+    unloaded = grf < contact_force
+    apex = [swing_apexes(foot_ph[..., f], foot_z[..., f], unloaded[..., f], valid,
+                         min_swing_steps) for f in (0, 1)]  # fmt: skip
+    source = "contact"
+    if min(a.size for a in apex) < MIN_SWINGS:
+        source = "clock"
+        window = foot_ph >= 1.0 - ratio
+        apex = [swing_apexes(foot_ph[..., f], foot_z[..., f], window[..., f], valid,
+                             min_swing_steps) for f in (0, 1)]  # fmt: skip
+        if min(a.size for a in apex) == 0:
+            raise ValueError("no complete swings found in the traces")
+    return GaitPhases(
+        start_phase=circular_median(left),
+        apex_phase=(circular_median(apex[0]), circular_median(apex[1])),
+        crossing_left=circular_median(left),
+        crossing_right=circular_median(right),
+        n_crossings=(int(left.size), int(right.size)),
+        n_swings=(int(apex[0].size), int(apex[1].size)),
+        swing_source=source,
+    )
+
+
+# --- measurement ---------------------------------------------------------------------------------
+def policy_sha256(path: str | Path) -> str | None:
+    """sha256 of a policy file (a folder's policy.pt), None if absent."""
+    p = Path(path)
+    p = p / "policy.pt" if p.is_dir() else p
+    if not p.is_file():
+        return None
+    return hashlib.sha256(p.read_bytes()).hexdigest()
+
+
+@dataclass
+class PhaseTraces:
+    """The numpy traces the estimate came from (for the figures)."""
+
+    phase: np.ndarray  # (T, N) left-foot clock
+    grf: np.ndarray  # (T, N, 2) vertical
+    foot_z: np.ndarray  # (T, N, 2)
+    valid: np.ndarray  # (T, N) bool
+
+
+def measure_phases(
+    policy: Any, cfg: PhaseConfig = PhaseConfig(), progress: bool = False
+) -> tuple[GaitPhases, PhaseTraces]:
+    """Step in place (command 0 m/s, hand-tuned gait at 0 m/s) and estimate the phases."""
+    from cassie_dash.analysis.rollout import eval_config, rollout
+    from cassie_dash.gait.schedule import HandTuned
+    from cassie_dash.tasks.run import RunTask
+
+    env = RunTask(eval_config(cfg.worlds, seed=cfg.seed, nthread=cfg.nthread))
+    speed = torch.zeros(cfg.worlds)
+    ratio, freq = HandTuned()(speed)
+    tr = rollout(policy, env, speed, ratio, freq, cfg.steps, progress=progress)
+    valid = tr.alive.numpy().copy()
+    valid[: cfg.settle_steps] = False
+    traces = PhaseTraces(
+        phase=tr.phase.numpy(),
+        grf=tr.foot_force[..., 2].numpy(),
+        foot_z=tr.foot_pos[..., 2].numpy(),
+        valid=valid,
+    )
+    est = estimate_phases(
+        traces.phase, traces.grf, traces.foot_z, valid, float(ratio[0]),
+        cfg.contact_force, cfg.min_swing_steps,
+    )  # fmt: skip
+    meta = {
+        "gait": {"speed": 0.0, "ratio": float(ratio[0]), "freq": float(freq[0])},
+        "config": asdict(cfg),
+        "fell_worlds": int(tr.fell.sum()),
+    }
+    return GaitPhases(**{**asdict(est), "meta": meta}), traces

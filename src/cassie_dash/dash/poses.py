@@ -1,0 +1,109 @@
+"""Pose library: states of the running policy stepping in place and walking slowly.
+
+The standing task starts from these (`StandTaskConfig.pose_library`, read by
+`tasks.stand.load_pose_library`), so the standing policy learns to plant the feet from the
+states the dash hands it. One world per command (stepping in place at 0 m/s, a small negative
+command, slow walking up to 1 m/s), hand-tuned gait at each command; after a settle, every
+`every`-th step of each world still standing is kept. Stored as a compressed .npz (< 1 MB):
+qpos (K, 35), qvel (K, 32), phase (K,), command (K,), ratio (K,), freq (K,) (float32).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from cassie_dash.io import atomic_write
+
+
+@dataclass(frozen=True)
+class PoseConfig:
+    """What the pose library samples."""
+
+    commands: tuple[float, ...] = (0.0, 0.0, -0.2, 0.25, 0.5, 0.75, 1.0)
+    """Speed commands, one world each [m/s] (0 twice: stepping in place dominates the dash)."""
+    repeats: int = 2
+    """Worlds per command (different start perturbations)."""
+    steps: int = 400
+    """Policy steps per world (10 s at 40 Hz)."""
+    settle_steps: int = 80
+    """First steps not sampled (the gait settling from the reset pose)."""
+    every: int = 8
+    """Keep every `every`-th step (decorrelates samples, keeps the file small)."""
+    seed: int = 0
+    """Seed of the environment's generator."""
+    nthread: int = 2
+    """Simulator threads."""
+
+    def __post_init__(self) -> None:
+        if not self.commands:
+            raise ValueError("PoseConfig.commands: need at least one command")
+        bad = [v for v in self.commands if not -1.0 <= v <= 1.0]
+        if bad:
+            raise ValueError(f"PoseConfig.commands {bad}: allowed range [-1, 1] m/s")
+        checks = {
+            "repeats": (self.repeats, 1, 1000),
+            "steps": (self.steps, 2, 1_000_000),
+            "every": (self.every, 1, 100_000),
+            "nthread": (self.nthread, 1, 1024),
+        }
+        for name, (v, lo, hi) in checks.items():
+            if not lo <= v <= hi:
+                raise ValueError(f"PoseConfig.{name}={v}: allowed range [{lo}, {hi}]")
+        if not 0 <= self.settle_steps < self.steps:
+            raise ValueError(f"PoseConfig.settle_steps={self.settle_steps}: range [0, steps)")
+
+
+def collect_poses(
+    policy: Any, cfg: PoseConfig = PoseConfig(), progress: bool = False
+) -> dict[str, np.ndarray]:
+    """Roll the running policy out at each command and sample its states."""
+    from rich.progress import Progress
+
+    from cassie_dash.analysis.rollout import eval_config
+    from cassie_dash.gait.schedule import HandTuned
+    from cassie_dash.tasks.run import RunTask
+
+    cmd = torch.tensor(cfg.commands, dtype=torch.float32).repeat_interleave(cfg.repeats)
+    n = int(cmd.numel())
+    env = RunTask(eval_config(n, seed=cfg.seed, nthread=cfg.nthread))
+    env.auto_reset = False
+    ratio, freq = HandTuned()(cmd.clamp(min=0.0))
+    env.set_commands(cmd, ratio, freq)
+    obs = env.reset()["policy"]
+    policy.reset()
+    alive = torch.ones(n, dtype=torch.bool)
+    keys = ("qpos", "qvel", "phase", "command", "ratio", "freq")
+    out: dict[str, list[torch.Tensor]] = {k: [] for k in keys}
+    with Progress(disable=not progress, transient=True) as bar:
+        task = bar.add_task("poses", total=cfg.steps)
+        for t in range(cfg.steps):
+            with torch.no_grad():
+                action = policy.act(obs)
+            obs_td, _, _, extras = env.step(action)
+            obs = obs_td["policy"]
+            alive &= ~extras["terminated"].bool()
+            if t >= cfg.settle_steps and (t - cfg.settle_steps) % cfg.every == 0:
+                s = env.sim.read()
+                ok = alive & torch.isfinite(s.qpos).all(-1) & torch.isfinite(s.qvel).all(-1)
+                for k, v in zip(keys, (s.qpos, s.qvel, env.phase, cmd, ratio, freq), strict=True):
+                    out[k].append(v[ok].clone())
+            bar.advance(task)
+    lib = {k: torch.cat(v).numpy().astype(np.float32) for k, v in out.items()}
+    if lib["qpos"].shape[0] == 0:
+        raise ValueError("no poses collected: every world fell before the first sample")
+    return lib
+
+
+def save_poses(lib: dict[str, np.ndarray], path: str | Path) -> None:
+    """Write the library as a compressed .npz, atomically."""
+
+    def write(tmp: str) -> None:
+        with open(tmp, "wb") as f:  # a file object: np.savez would append '.npz' to a name
+            np.savez_compressed(f, **lib)
+
+    atomic_write(path, write)
