@@ -1,4 +1,5 @@
-"""Figures of the analysis layer (matplotlib's object API on the Agg canvas; no pyplot state).
+"""Output files of the analysis layer: CSV tables, and figures drawn with matplotlib's object API
+on the Agg canvas (no pyplot state).
 
 `schedule_figure`: the searched gait schedule (freq on top, ratio below) vs speed.
 `mechanics_figure`: running mechanics, hand-tuned | human | optimized, as in the paper's figure.
@@ -6,8 +7,12 @@
 
 from __future__ import annotations
 
+import csv
+import io
+import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -15,7 +20,44 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from cassie_dash.gait.schedule import HandTuned, Polynomial
-from cassie_dash.io import atomic_write
+from cassie_dash.io import atomic_write, atomic_write_text
+
+
+# --- tables ----------------------------------------------------------------------------------
+def format_value(v: Any) -> str:
+    if isinstance(v, (float, np.floating)):
+        return "nan" if not math.isfinite(v) else f"{float(v):.6g}"
+    return str(v.item() if isinstance(v, np.generic) else v)
+
+
+def write_table(path: str | Path, cols: Mapping[str, Sequence], rows: Sequence[int] | None = None):
+    """Write columns (equal length) as CSV atomically, optionally only the given rows."""
+    names = list(cols)
+    n = len(next(iter(cols.values()))) if cols else 0
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(names)
+    for i in rows if rows is not None else range(n):
+        w.writerow([format_value(cols[c][i]) for c in names])
+    atomic_write_text(path, buf.getvalue())
+
+
+def read_table(path: str | Path, need: Sequence[str]) -> dict[str, np.ndarray]:
+    """Read a CSV into float columns (where numeric); ValueError if a needed column is missing."""
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    have = list(rows[0]) if rows else []
+    missing = [c for c in need if c not in have]
+    if not rows or missing:
+        raise ValueError(f"table {path}: needs columns {list(need)}, missing {missing or need}")
+    out = {}
+    for c in have:
+        vals = [r[c] for r in rows]
+        try:
+            out[c] = np.asarray([float(x) for x in vals])
+        except ValueError:
+            out[c] = np.asarray(vals)
+    return out
 
 
 def save_figure(fig: Figure, path: str | Path, dpi: int = 120) -> None:
@@ -78,11 +120,11 @@ def mechanics_figure(
     fig = Figure(figsize=(12.0, 9.0), layout="constrained")
     axes = fig.subplots(len(ROWS), len(panels), squeeze=False)
     for j, (title, main, overlay) in enumerate(panels):
-        axes[0, j].set_title(title)
+        axes[0, j].set_title(title if overlay is None else f"{title}\n(dashed: fitted schedule)")
         for i, (ylabel, series) in enumerate(ROWS):
             ax = axes[i, j]
             for n, (key, name) in enumerate(series):
-                for data, ls, suffix in ((main, "-", ""), (overlay, "--", " (fit)")):
+                for data, ls, suffix in ((main, "-", ""), (overlay, "--", " (fitted)")):
                     if data is None or key not in data:
                         continue
                     ax.plot(data["speed"], data[key], ls, marker="o", ms=3, color=f"C{n}",
@@ -90,8 +132,15 @@ def mechanics_figure(
                 if title == "human":
                     for p in human_points:
                         if key in p:
-                            ax.plot(p["speed"], p[key], "*", ms=9, color=f"C{n}", mec="k")
+                            lab = p.get("label") if n == 0 else None
+                            ax.plot(
+                                p["speed"], p[key], "*", ms=9, color=f"C{n}", mec="k", label=lab
+                            )
             ax.grid(alpha=0.3)
+            if main is not None and len(main.get("speed", ())):
+                lo, hi = float(np.min(main["speed"])), float(np.max(main["speed"]))
+                pad = 0.05 * max(hi - lo, 1.0)
+                ax.set_xlim(lo - pad, hi + pad)
             if j == 0:
                 ax.set_ylabel(ylabel)
             if i == len(ROWS) - 1:

@@ -26,11 +26,9 @@ distinct speeds minus 1 if fewer than 4 speeds have survivors) through all top-5
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -38,9 +36,9 @@ import numpy as np
 import torch
 from rich.progress import Progress
 
+from cassie_dash.analysis.figures import schedule_figure, write_table
 from cassie_dash.analysis.rollout import ActorPolicy, eval_config, rollout
 from cassie_dash.gait.schedule import FREQ_RANGE, RATIO_RANGE, HandTuned, Polynomial
-from cassie_dash.io import atomic_write_text
 from cassie_dash.model.constants import JOINT_TORQUE_LIMIT, NOLOAD_SPEED_JOINT, TOTAL_MASS
 from cassie_dash.model.mjcf import ModelConfig
 from cassie_dash.tasks.run import RunTask
@@ -317,43 +315,6 @@ def score_table(grid: Mapping[str, np.ndarray], raw: Mapping[str, np.ndarray], k
     return table
 
 
-# --- tables ----------------------------------------------------------------------------------
-def format_value(v: Any) -> str:
-    if isinstance(v, (float, np.floating)):
-        return "nan" if not math.isfinite(v) else f"{float(v):.6g}"
-    return str(v.item() if isinstance(v, np.generic) else v)
-
-
-def write_table(path: str | Path, cols: Mapping[str, Sequence], rows: Sequence[int] | None = None):
-    """Write columns (equal length) as CSV atomically, optionally only the given rows."""
-    names = list(cols)
-    n = len(next(iter(cols.values()))) if cols else 0
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(names)
-    for i in rows if rows is not None else range(n):
-        w.writerow([format_value(cols[c][i]) for c in names])
-    atomic_write_text(path, buf.getvalue())
-
-
-def read_table(path: str | Path, need: Sequence[str]) -> dict[str, np.ndarray]:
-    """Read a CSV into float columns (where numeric); ValueError if a needed column is missing."""
-    with open(path, newline="") as fh:
-        rows = list(csv.DictReader(fh))
-    have = list(rows[0]) if rows else []
-    missing = [c for c in need if c not in have]
-    if not rows or missing:
-        raise ValueError(f"table {path}: needs columns {list(need)}, missing {missing or need}")
-    out = {}
-    for c in have:
-        vals = [r[c] for r in rows]
-        try:
-            out[c] = np.asarray([float(x) for x in vals])
-        except ValueError:
-            out[c] = np.asarray(vals)
-    return out
-
-
 # --- running ---------------------------------------------------------------------------------
 def chunks_by_settle(settle: np.ndarray, max_worlds: int) -> list[np.ndarray]:
     """Indices in settle order, cut into chunks of <= max_worlds (short rollouts together)."""
@@ -372,49 +333,41 @@ def map_chunks(
     progress: bool = True,
     ray_address: str | None = None,
 ) -> list[dict[str, np.ndarray]]:
-    """Run fn(policy, **job) for every job, locally in turn or as Ray tasks; with a progress bar
-    over world-steps (`steps[i]` per world of job i)."""
+    """fn(policy, **job) for every job, in turn here or as Ray tasks, with a progress bar over
+    world-steps (`steps[i]` per world of job i); results in job order."""
     sizes = [len(j["speed"]) for j in jobs]
-    total = sum(n * s for n, s in zip(sizes, steps, strict=True))
+    outs: list = [None] * len(jobs)
     with Progress(disable=not progress) as bar:
+        total = sum(n * s for n, s in zip(sizes, steps, strict=True))
         task = bar.add_task(f"{label}: 0/{sum(sizes)} rollouts", total=total)
-        done_worlds = 0
-
-        def finish(i: int) -> None:
-            nonlocal done_worlds
-            done_worlds += sizes[i]
-            bar.update(task, description=f"{label}: {done_worlds}/{sum(sizes)} rollouts")
-
-        if ray_address is not None:
-            outs = _map_ray(fn, policy, jobs, ray_address, bar, task, sizes, steps, finish)
-            return outs
-        outs = []
-        for i, job in enumerate(jobs):
-            outs.append(fn(policy, **job, on_step=lambda n=sizes[i]: bar.advance(task, n)))
-            finish(i)
-        return outs
+        local = (
+            (i, fn(policy, **job, on_step=lambda n=sizes[i]: bar.advance(task, n)))
+            for i, job in enumerate(jobs)
+        )
+        results = _ray_results(fn, policy, jobs, ray_address) if ray_address else local
+        finished = worlds = 0
+        for i, res in results:
+            outs[i] = res
+            finished, worlds = finished + sizes[i] * steps[i], worlds + sizes[i]
+            desc = f"{label}: {worlds}/{sum(sizes)} rollouts"
+            bar.update(task, completed=finished, description=desc)
+    return outs
 
 
-def _map_ray(fn, policy, jobs, address, bar, task, sizes, steps, finish) -> list:
+def _ray_results(fn, policy, jobs: list[dict[str, Any]], address: str):
+    """Yield (job index, result) as Ray tasks finish ('local' starts a local instance)."""
     try:
         import ray
     except ImportError as e:
-        raise ImportError(
-            "--ray-address needs Ray: pip install 'cassie_dash[ray]' (or run without it)"
-        ) from e
+        raise ImportError("--ray-address needs Ray: pip install 'cassie_dash[ray]'") from e
     if not ray.is_initialized():
         ray.init(address=None if address == "local" else address, log_to_driver=False)
     remote = ray.remote(num_cpus=jobs[0]["cfg"].nthread)(fn)
     pref = ray.put(policy)
     pending = {remote.remote(pref, **job): i for i, job in enumerate(jobs)}
-    outs: list = [None] * len(jobs)
     while pending:
         ready, _ = ray.wait(list(pending), num_returns=1)
-        i = pending.pop(ready[0])
-        outs[i] = ray.get(ready[0])
-        bar.advance(task, sizes[i] * steps[i])
-        finish(i)
-    return outs
+        yield pending.pop(ready[0]), ray.get(ready[0])
 
 
 def concat(parts: list[dict[str, np.ndarray]], idx: list[np.ndarray], m: int) -> dict:
@@ -482,8 +435,6 @@ def run_search(
     ray_address: str | None = None,
 ) -> SearchResult:
     """Search, then write grid.csv, top5.csv, schedule.json and schedule.png into `out`."""
-    from cassie_dash.analysis.figures import schedule_figure
-
     validate(cfg, trained_speed_range(policy))
     out = Path(out)
     grid = gait_grid(cfg)
@@ -505,8 +456,3 @@ def run_search(
         top_pts = {c: table[c][top] for c in ("speed", "ratio", "freq")}
         schedule_figure(paths["figure"], top_pts, schedule, (cfg.speed_min, cfg.speed_max))
     return SearchResult(table=table, schedule=schedule, paths=paths)
-
-
-def with_overrides(cfg: SearchConfig, **kw: Any) -> SearchConfig:
-    """`dataclasses.replace` that ignores None values."""
-    return replace(cfg, **{k: v for k, v in kw.items() if v is not None})

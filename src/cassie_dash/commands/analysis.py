@@ -1,0 +1,210 @@
+"""`cassie-dash search` (gait-parameter search) and `cassie-dash mechanics` (vs human running).
+
+Both take the policy through `--policy`, or as an object through the Python API
+(`search_main(argv, policy=...)`, `mechanics_main(argv, policy=...)`), which tests use.
+Bad input prints `error: ...` and exits 2.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Annotated, Any
+
+import tyro
+
+from cassie_dash.analysis.mechanics import MechanicsConfig
+from cassie_dash.analysis.search import SearchConfig
+from cassie_dash.cli import command, emit_json
+
+DEFAULT_SEARCH_DIR = "runs/search"
+"""Where `search` writes and `mechanics` looks for search results by default."""
+
+
+@dataclass
+class SearchArgs:
+    """Grid search of (swing ratio, stride frequency) per speed; top 5; cubic schedule fit."""
+
+    policy: str = "policies/run"
+    """Policy folder, policy.pt or training checkpoint (e.g. runs/train-run/latest.pt)."""
+    out: str = DEFAULT_SEARCH_DIR
+    """Output folder: grid.csv, top5.csv, schedule.json, schedule.png."""
+    quick: bool = False
+    """Test-sized search: 2 speeds, 3 x 3 grid, 10 settling + 10 cost steps (overrides those)."""
+    json: bool = False
+    """Print one JSON object (paths, fitted coefficients) as the last line."""
+    ray_address: str | None = None
+    """Spread the chunks over a Ray cluster ('auto', 'ray://host:port', or 'local')."""
+    search: Annotated[SearchConfig, tyro.conf.OmitArgPrefixes] = field(default_factory=SearchConfig)
+    """Search settings."""
+
+
+@dataclass
+class MechanicsArgs:
+    """Running mechanics per speed (hand-tuned, human, optimized) and a figure like the paper's."""
+
+    policy: str = "policies/run"
+    """Policy folder, policy.pt or training checkpoint."""
+    schedule: str | None = None
+    """Fitted schedule JSON (default: runs/search/schedule.json, else the shipped optimized)."""
+    top5: str | None = None
+    """Search top5.csv whose combinations are averaged per speed (default: runs/search/top5.csv)."""
+    out: str = "runs/mechanics"
+    """Output folder: mechanics.csv, mechanics.png."""
+    quick: bool = False
+    """Test-sized study: 2 speeds, 10 settling + 14 analysed steps (overrides those)."""
+    json: bool = False
+    """Print one JSON object (paths, per-speed numbers) as the last line."""
+    ray_address: str | None = None
+    """Spread the chunks over a Ray cluster."""
+    mechanics: Annotated[MechanicsConfig, tyro.conf.OmitArgPrefixes] = field(
+        default_factory=MechanicsConfig
+    )
+    """Study settings."""
+
+
+def load_policy(path: str) -> Any:
+    """Policy.load with a clear error when the path is missing."""
+    from cassie_dash.learn.policy import Policy
+
+    if not Path(path).exists():
+        raise ValueError(
+            f"policy {path!r} not found: export a trained policy there or pass "
+            "--policy PATH (a policy folder or a checkpoint such as runs/train-run/latest.pt)"
+        )
+    try:
+        return Policy.load(path)
+    except FileNotFoundError as e:
+        raise ValueError(str(e)) from e
+
+
+def _fail(e: Exception) -> int:
+    print(f"error: {e}", file=sys.stderr)
+    return 2
+
+
+def search_main(argv: list[str], prog: str = "cassie-dash search", policy: Any = None) -> int:
+    """Parse, run the search, print a summary (and JSON); returns the exit code."""
+    from cassie_dash.analysis.search import run_search
+
+    try:
+        args = tyro.cli(SearchArgs, args=argv, prog=prog)
+        cfg = args.search
+        if args.quick:
+            q = SearchConfig.quick()
+            keep = ("speed_min", "speed_max", "speed_step", "ratio_points", "freq_points")
+            keep += ("settle_min", "settle_max", "window")
+            cfg = replace(cfg, **{k: getattr(q, k) for k in keep})
+        policy = policy if policy is not None else load_policy(args.policy)
+        res = run_search(policy, cfg, args.out, progress=True, ray_address=args.ray_address)
+    except (ValueError, ImportError) as e:
+        return _fail(e)
+    t = res.table
+    alive = 1.0 - float(t["fell"].mean())
+    print(f"{len(t['speed'])} combinations, {alive:.0%} did not fall; outputs in {args.out}")
+    sched = res.schedule
+    if sched is None:
+        print("no schedule fitted: fewer than 2 speeds had a combination that did not fall")
+    else:
+        print(f"ratio(v) coefficients {[round(c, 5) for c in sched.ratio_coef]}")
+        print(f"freq(v) coefficients  {[round(c, 5) for c in sched.freq_coef]}")
+    if args.json:
+        emit_json(
+            {
+                "paths": res.paths,
+                "ratio_coef": list(sched.ratio_coef) if sched else None,
+                "freq_coef": list(sched.freq_coef) if sched else None,
+                "speed_range": list(sched.speed_range) if sched else None,
+                "combinations": len(t["speed"]),
+                "fell_fraction": round(1.0 - alive, 4),
+            }
+        )
+    return 0
+
+
+def _find(given: str | None, defaults: tuple[str, ...], what: str) -> Path | None:
+    """The given path (which must exist), else the first existing default, else None."""
+    if given is not None:
+        if not Path(given).is_file():
+            raise ValueError(f"{what} {given!r}: file not found")
+        return Path(given)
+    return next((Path(p) for p in defaults if Path(p).is_file()), None)
+
+
+def load_inputs(args: MechanicsArgs) -> tuple[Any, dict | None, list[str]]:
+    """(fitted schedule or None, top-5 columns or None, notes on what was used)."""
+    import json
+
+    from cassie_dash.analysis.figures import read_table
+    from cassie_dash.gait.schedule import Polynomial
+
+    notes = []
+    sched_path = _find(
+        args.schedule,
+        (f"{DEFAULT_SEARCH_DIR}/schedule.json", "policies/schedule_optimized.json"),
+        "schedule",
+    )
+    fitted = None
+    if sched_path is not None:
+        try:
+            fitted = Polynomial.load(sched_path)
+        except json.JSONDecodeError as e:
+            raise ValueError(f"schedule file {sched_path}: not JSON ({e})") from e
+        notes.append(f"fitted schedule: {sched_path}")
+    top_path = _find(args.top5, (f"{DEFAULT_SEARCH_DIR}/top5.csv",), "top5")
+    top5 = read_table(top_path, ("speed", "ratio", "freq")) if top_path else None
+    if top_path:
+        notes.append(f"top-5 combinations: {top_path}")
+    if fitted is None and top5 is None:
+        notes.append("no search results found: the optimized column is empty")
+    return fitted, top5, notes
+
+
+def mechanics_main(argv: list[str], prog: str = "cassie-dash mechanics", policy: Any = None) -> int:
+    """Parse, run the mechanics study, print a summary (and JSON); returns the exit code."""
+    from cassie_dash.analysis.mechanics import METRICS, run_mechanics
+
+    try:
+        args = tyro.cli(MechanicsArgs, args=argv, prog=prog)
+        cfg = args.mechanics
+        if args.quick:
+            q = MechanicsConfig.quick()
+            keep = ("speed_min", "speed_max", "speed_step", "settle", "ramp", "window")
+            cfg = replace(cfg, **{k: getattr(q, k) for k in keep})
+        fitted, top5, notes = load_inputs(args)
+        policy = policy if policy is not None else load_policy(args.policy)
+        res = run_mechanics(policy, cfg, args.out, fitted, top5, True, args.ray_address)
+    except (ValueError, ImportError) as e:
+        return _fail(e)
+    for n in notes:
+        print(n)
+    t = res["table"]
+    print(f"outputs: {res['paths']['csv']}, {res['paths']['figure']}")
+    robot = [i for i, s in enumerate(t["schedule"]) if s != "human"]
+    for i in robot:
+        print(
+            f"{t['schedule'][i]:>9} {t['speed'][i]:4.2f} m/s  contact {t['contact_time'][i]:.3f} s"
+            f"  GRF_eff {t['grf_eff'][i]:.2f}  top saturating {t['top_saturating'][i] or '-'}"
+        )
+    if args.json:
+        cols = ("schedule", "speed", "n_worlds", "n_fallen", *METRICS, "top_saturating")
+        rows = [{c: _plain(t[c][i]) for c in cols} for i in robot]
+        emit_json({"paths": res["paths"], "notes": notes, "rows": rows})
+    return 0
+
+
+def _plain(v: Any) -> Any:
+    """JSON-safe scalar (NaN -> None)."""
+    v = v.item() if hasattr(v, "item") else v
+    return None if isinstance(v, float) and v != v else v
+
+
+@command("search")
+def search_cmd(argv: list[str], prog: str) -> int:
+    return search_main(argv, prog)
+
+
+@command("mechanics")
+def mechanics_cmd(argv: list[str], prog: str) -> int:
+    return mechanics_main(argv, prog)

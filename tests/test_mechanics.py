@@ -1,0 +1,175 @@
+"""Running mechanics: gait events, per-stride metrics on synthetic forces, saturation, CLI."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from cassie_dash.analysis.mechanics import (
+    METRICS,
+    WEIGHT,
+    EventConfig,
+    aggregate,
+    contacts,
+    debounce,
+    hysteresis,
+    saturation,
+    world_metrics,
+)
+from cassie_dash.commands.analysis import mechanics_main, search_main
+from cassie_dash.model.constants import JOINT_TORQUE_LIMIT, MOTOR_NAMES
+
+DT = 0.005
+STRIDE, CONTACT, OFFSET, LENGTH = 100, 30, 50, 2.0  # samples, samples, samples, m
+EXACT = {
+    "stride_length": LENGTH,
+    "stride_frequency": 1.0 / (STRIDE * DT),  # 2 Hz
+    "swing_time": (STRIDE - CONTACT) * DT,  # 0.35 s
+    "contact_time": CONTACT * DT,  # 0.15 s
+    "aerial_time": (OFFSET - CONTACT) * DT,  # 0.1 s per step
+    "aerial_x2": 2 * (OFFSET - CONTACT) * DT,
+    "grf_eff": 1.5,
+    "effective_impulse": 1.5 * CONTACT * DT,
+}
+
+
+def synthetic_gait(t_steps: int = 1000, force: float = 2.5 * WEIGHT):
+    """(T, 2) vertical forces and foot x of a periodic run: left touches down at 10, 110, ...,
+    right at 60, 160, ...; each foot moves LENGTH per stride (x held between touchdowns)."""
+    fz = np.zeros((t_steps, 2))
+    x = np.zeros((t_steps, 2))
+    for foot, first in ((0, 10), (1, 10 + OFFSET)):
+        for j, td in enumerate(range(first, t_steps, STRIDE)):
+            fz[td : td + CONTACT, foot] = force
+            x[td:, foot] = j * LENGTH + 0.3 * foot
+    return fz, x
+
+
+def metrics_of(fz: np.ndarray, x: np.ndarray, start: int = 0, cfg: EventConfig | None = None):
+    cfg = cfg or EventConfig()
+    c = contacts(fz, DT, cfg)
+    return world_metrics(c, fz, x, start, DT, cfg.stride_tolerance)
+
+
+def assert_exact(m: dict, expected: dict = EXACT) -> None:
+    for k, v in expected.items():
+        assert m[k] == pytest.approx(v, rel=1e-9), k
+
+
+def test_hysteresis_switches_on_above_hi_and_off_below_lo() -> None:
+    f = np.array([0, 40, 60, 40, 30, 20, 40, 60, 24, 26])
+    got = hysteresis(f, on=50, off=25)
+    np.testing.assert_array_equal(got, [0, 0, 1, 1, 1, 0, 0, 1, 0, 0])
+
+
+def test_debounce_fills_short_gaps_and_drops_short_contacts() -> None:
+    c = np.array([0, 1, 1, 1, 0, 1, 1, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 1, 1], dtype=bool)
+    got = debounce(c, min_contact=2, min_gap=2)
+    want = np.array([0, 1, 1, 1, 1, 1, 1, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1], dtype=bool)
+    np.testing.assert_array_equal(got, want)
+
+
+def test_synthetic_gait_gives_exact_metrics() -> None:
+    fz, x = synthetic_gait()
+    m = metrics_of(fz, x)
+    assert_exact(m)
+    assert m["n_strides"] == 9 + 9  # 10 touchdowns per foot -> 9 complete strides each
+    # a settle excludes the early strides without changing the (periodic) numbers
+    late = metrics_of(fz, x, start=300)
+    assert_exact(late)
+    assert late["n_strides"] == 6 + 6
+
+
+def test_missed_contact_is_dropped_not_averaged_in() -> None:
+    fz, x = synthetic_gait()
+    fz[360 : 360 + CONTACT, 1] = 0.0  # the right foot's 4th contact is not seen
+    m = metrics_of(fz, x)
+    assert_exact(m)
+    assert m["n_strides"] == 18 - 2  # its two strides merge into one double stride, dropped
+
+
+def test_double_contact_and_scuff_are_debounced() -> None:
+    fz, x = synthetic_gait()
+    fz[420:422, 0] = 0.0  # a 10 ms bounce inside the left contact at 410
+    fz[475:477, 0] = 200.0  # a 10 ms scuff in the left swing
+    m = metrics_of(fz, x)
+    expected = dict(EXACT)
+    # that one contact's mean force is 2.5 W x 28/30; the other 17 strides keep 1.5
+    grf_k = 2.5 * (CONTACT - 2) / CONTACT - 1.0
+    expected["grf_eff"] = (17 * 1.5 + grf_k) / 18
+    expected["effective_impulse"] = expected["grf_eff"] * CONTACT * DT
+    assert m["n_strides"] == 18
+    assert_exact(m, expected)
+
+
+def test_walking_gait_has_zero_aerial_time() -> None:
+    fz, x = synthetic_gait()
+    fz = np.maximum(fz, np.roll(fz, 25, axis=0))  # contacts of 55 samples overlap (double support)
+    m = metrics_of(fz, x)
+    assert m["aerial_time"] == 0.0
+    assert m["contact_time"] == pytest.approx(55 * DT)
+
+
+def test_saturation_fraction_and_top_motor() -> None:
+    lim = np.asarray(JOINT_TORQUE_LIMIT)
+    tau = np.zeros((4, 2, 10))
+    tau[:2, :, 0] = 0.99 * lim[0]  # left hip roll saturated half the time
+    tau[:, :, 3] = -0.97 * lim[3]  # below the 0.98 threshold
+    tau[:, :, 5] = -lim[5]  # right hip roll always (negative side)
+    sat = saturation(tau, np.ones((4, 2), dtype=bool), 0.98)
+    np.testing.assert_allclose(sat[:, 0], 0.5)
+    np.testing.assert_allclose(sat[:, 3], 0.0)
+    np.testing.assert_allclose(sat[:, 5], 1.0)
+    per = {k: np.array([1.0, np.nan]) for k in (*METRICS, "mean_speed")}
+    per |= {"n_strides": np.array([4, 0]), "fell": np.array([False, True]), "saturation": sat}
+    agg = aggregate(np.array([3.0, 3.0]), per, np.array([3.0]))
+    assert agg["top_saturating"][0] == MOTOR_NAMES[5] == "right-hip-roll"
+    assert agg["n_worlds"][0] == 2 and agg["n_fallen"][0] == 1
+    assert agg["grf_eff"][0] == 1.0  # the fallen world is left out
+
+
+class FakePolicy:
+    def reset(self, mask=None) -> None:
+        pass
+
+    def act(self, obs: torch.Tensor) -> torch.Tensor:
+        return torch.zeros(obs.shape[0], 10)
+
+
+def test_mechanics_quick_cli_writes_figure_and_csv(tmp_path, capsys, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)  # no search results lying around
+    assert search_main(["--quick", "--out", "s"], policy=FakePolicy()) == 0
+    argv = ["--quick", "--out", "m", "--schedule", "s/schedule.json", "--top5", "s/top5.csv"]
+    assert mechanics_main([*argv, "--json"], policy=FakePolicy()) == 0
+    info = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert (tmp_path / "m" / "mechanics.png").stat().st_size > 10_000
+    with open(tmp_path / "m" / "mechanics.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert {"schedule", "speed", *METRICS, "top_saturating"} <= set(rows[0])
+    assert {r["schedule"] for r in rows} == {"hand", "optimized", "fitted", "human"}
+    opt = [r for r in rows if r["schedule"] == "optimized"]
+    assert [r["n_worlds"] for r in opt] == ["5", "5"]  # the top 5 at 2 and 4 m/s
+    assert len(info["rows"]) == 6
+    # with nothing found the study still runs: hand-tuned and human only
+    assert mechanics_main(["--quick", "--out", "m2"], policy=FakePolicy()) == 0
+    assert "no search results found" in capsys.readouterr().out
+
+
+def test_mechanics_bad_schedule_exits_2(tmp_path, capsys) -> None:
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"ratio": [0.5], "freq": [1.5]}))
+    assert mechanics_main(["--quick", "--schedule", str(bad)], policy=FakePolicy()) == 2
+    assert "needs fields" in capsys.readouterr().err
+    argv = ["--quick", "--speed-max", "5.5", "--speed-step", "0.5", "--out", str(tmp_path)]
+    assert mechanics_main([*argv, "--schedule", str(tmp_path / "none.json")]) == 2
+    assert "file not found" in capsys.readouterr().err
+    assert mechanics_main(["--speed-max", "5.5", "--out", str(tmp_path)], policy=FakePolicy()) == 2
+    assert "outside the policy's trained range [0, 5]" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:  # tyro reports the config's own check, exit 2
+        mechanics_main(["--quick", "--force-off", "60"], policy=FakePolicy())
+    assert exc.value.code == 2
+    assert "force_off=60" in capsys.readouterr().err

@@ -1,0 +1,220 @@
+"""Gait-parameter search: grid, costs, normalization, score, top 5, cubic fit, CLI."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from cassie_dash.analysis.rollout import Trace
+from cassie_dash.analysis.search import (
+    COST_NAMES,
+    SearchConfig,
+    fit_schedule,
+    gait_grid,
+    normalize_costs,
+    scores,
+    settle_steps,
+    top_ranks,
+    window_costs,
+)
+from cassie_dash.commands.analysis import search_main
+from cassie_dash.gait.schedule import Polynomial
+from cassie_dash.model.constants import JOINT_TORQUE_LIMIT, NOLOAD_SPEED_JOINT, TOTAL_MASS
+
+
+class FakePolicy:
+    """Holds the neutral pose; a stride frequency above 2.4 Hz makes it kick and fall."""
+
+    def reset(self, mask=None) -> None:
+        pass
+
+    def act(self, obs: torch.Tensor) -> torch.Tensor:
+        a = torch.zeros(obs.shape[0], 10)
+        a[obs[:, 38] > 2.4] = 1.0  # obs[38] = freq command
+        return a
+
+
+def test_grid_is_clipped_and_deduplicated() -> None:
+    g = gait_grid(SearchConfig(speed_min=0.5, speed_max=5.0))
+    speeds = np.unique(g["speed"])
+    np.testing.assert_allclose(speeds, np.arange(1, 11) * 0.5)
+    at = g["speed"] == 0.5  # hand 0.4, 1.25 Hz: nothing clipped
+    assert at.sum() == 81
+    np.testing.assert_allclose(np.unique(g["ratio"][at]), 0.2 + 0.05 * np.arange(9))
+    np.testing.assert_allclose(np.unique(g["freq"][at]), 0.625 + 0.15625 * np.arange(9))
+    top = g["speed"] == 5.0  # hand 0.8: 0.6 ... 1.0 clipped to 0.95 -> 0.6..0.95 (8 values)
+    ratios = np.unique(g["ratio"][top])
+    np.testing.assert_allclose(ratios, [0.6, 0.65, 0.7, 0.75, 0.8, 0.85, 0.9, 0.95])
+    assert top.sum() == 8 * 9
+    assert len({(r, f) for r, f in zip(g["ratio"][top], g["freq"][top], strict=True)}) == 72
+
+
+def test_settle_grows_linearly_with_speed() -> None:
+    s = settle_steps(np.array([0.0, 0.5, 2.75, 5.0, 6.0]), SearchConfig())
+    np.testing.assert_array_equal(s, [50, 50, 150, 250, 250])
+
+
+def test_normalization_score_and_falls_by_hand() -> None:
+    raw = {
+        "speed_error": np.array([1.0, 2.0, 3.0, 9.0, 2.0]),
+        "cot": np.array([0.2, 0.2, 0.2, 5.0, 0.2]),
+        "torque": np.array([0.1, 0.3, 0.2, 1.0, 0.2]),
+        "motor_speed": np.array([0.4, 0.4, 0.4, 0.0, 0.4]),
+    }
+    fell = np.array([False, False, False, True, False])
+    norm = normalize_costs(raw, fell)
+    # means over the four survivors: 2, 0.2, 0.2, 0.4
+    np.testing.assert_allclose(norm["speed_error_norm"], [0.5, 1.0, 1.5, 4.5, 1.0])
+    np.testing.assert_allclose(norm["torque_norm"], [0.5, 1.5, 1.0, 5.0, 1.0])
+    np.testing.assert_allclose(norm["cot_norm"][[0, 1, 2, 4]], 1.0)
+    for k in COST_NAMES:  # each normalized cost averages 1 over the survivors
+        assert norm[f"{k}_norm"][~fell].mean() == pytest.approx(1.0)
+    s = scores(norm, fell)
+    np.testing.assert_allclose(s, [1 / 4.0, 1 / 5.5, 1 / 5.5, 0.0, 1 / 5.0])
+    speed = np.array([1.0, 1.0, 1.0, 1.0, 2.0])
+    np.testing.assert_array_equal(top_ranks(speed, s, fell, 5), [1, 2, 3, 0, 1])
+    np.testing.assert_array_equal(top_ranks(speed, s, fell, 2), [1, 2, 0, 0, 1])
+
+
+def test_top5_keeps_the_five_best_survivors_per_speed() -> None:
+    rng = np.random.default_rng(0)
+    speed = np.repeat([1.0, 2.0], 9)
+    s = rng.permutation(18) / 18.0 + 0.01
+    fell = np.zeros(18, dtype=bool)
+    fell[[0, 10]] = True
+    rank = top_ranks(speed, s, fell, 5)
+    for v in (1.0, 2.0):
+        at = np.flatnonzero((speed == v) & ~fell)
+        best = at[np.argsort(-s[at])][:5]
+        np.testing.assert_array_equal(rank[best], [1, 2, 3, 4, 5])
+        assert (rank[(speed == v)] > 0).sum() == 5
+    assert rank[0] == 0 and rank[10] == 0
+
+
+def test_cubic_fit_recovers_a_cubic_and_drops_degree() -> None:
+    coef = (0.3, 0.05, 0.02, -0.003)  # lowest order first
+    v = np.repeat(np.arange(1.0, 6.0), 5)
+    spread = np.tile([-0.02, -0.01, 0.0, 0.01, 0.02], 5)  # zero mean per speed
+    truth = sum(c * v**k for k, c in enumerate(coef))
+    fit = fit_schedule(v, truth + spread, 2.0 * truth - spread, degree=3)
+    np.testing.assert_allclose(fit.ratio_coef, coef, atol=1e-9)
+    np.testing.assert_allclose(fit.freq_coef, 2.0 * np.array(coef), atol=1e-9)
+    assert fit.speed_range == (1.0, 5.0)
+    # two speeds: a line through the per-speed means (hand computed)
+    fit = fit_schedule(np.array([2.0, 2.0, 4.0, 4.0]), np.array([0.4, 0.6, 0.7, 0.9]),
+                       np.array([1.0, 1.0, 2.0, 2.0]))  # fmt: skip
+    np.testing.assert_allclose(fit.ratio_coef, [0.2, 0.15], atol=1e-12)  # 0.5 at 2, 0.8 at 4
+    np.testing.assert_allclose(fit.freq_coef, [0.0, 0.5], atol=1e-12)
+    with pytest.raises(ValueError, match="2 speeds"):
+        fit_schedule(np.array([2.0, 2.0]), np.array([0.4, 0.5]), np.array([1.0, 1.1]))
+
+
+def test_window_costs_by_hand() -> None:
+    t_steps, n, dt = 6, 2, 0.025
+    vx = torch.tensor([[0, 0, 1, 3, 5, 5], [0, 0, 0, 4, 6, 9]], dtype=torch.float32).T
+    x = torch.tensor([[0, 0.1, 0.2, 0.4, 0.7, 1.0], [0, 0, 0.1, 0.3, 0.6, 1.2]]).T
+    lim = torch.tensor(JOINT_TORQUE_LIMIT, dtype=torch.float32)
+    w = torch.zeros(10)
+    w[0], w[1] = 2.0, -2.0  # joint 1 absorbs power: not counted
+    z = torch.zeros(t_steps, n, 3)
+    tr = Trace(
+        base_pos=torch.stack([x, torch.zeros_like(x), torch.ones_like(x)], -1),
+        base_vel=torch.stack([vx, torch.zeros_like(vx), torch.zeros_like(vx)], -1),
+        foot_pos=torch.zeros(t_steps, n, 2, 3),
+        foot_force=torch.zeros(t_steps, n, 2, 3),
+        torque=(0.5 * lim).expand(t_steps, n, 10).clone(),
+        motor_vel=w.expand(t_steps, n, 10).clone(),
+        phase=z[..., 0],
+        speed_cmd=z[..., 0],
+        alive=torch.ones(t_steps, n, dtype=torch.bool),
+        fell=torch.zeros(n, dtype=torch.bool),
+        dt=dt,
+    )
+    c = window_costs(tr, torch.tensor([2, 3]), 2, torch.tensor([2.5, 5.0]))
+    np.testing.assert_allclose(c["mean_speed"], [2.0, 5.0])
+    np.testing.assert_allclose(c["speed_error"], [0.5, 0.0])
+    work = 2 * (0.5 * 112.5 * 2.0) * dt  # 2 steps of 112.5 W
+    np.testing.assert_allclose(c["cot"], work / (TOTAL_MASS * 9.81 * np.array([0.3, 0.5])), 1e-5)
+    np.testing.assert_allclose(c["torque"], 0.5, 1e-6)
+    ms = (2.0 / NOLOAD_SPEED_JOINT[0] + 2.0 / NOLOAD_SPEED_JOINT[1]) / 10
+    np.testing.assert_allclose(c["motor_speed"], ms, 1e-6)
+
+
+def _read(path) -> list[dict[str, str]]:
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_search_quick_cli_writes_the_four_outputs(tmp_path, capsys) -> None:
+    out = tmp_path / "search"
+    assert search_main(["--quick", "--out", str(out), "--json"], policy=FakePolicy()) == 0
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    info = json.loads(last)
+    for name in ("grid.csv", "top5.csv", "schedule.json", "schedule.png"):
+        assert (out / name).is_file(), name
+    grid = _read(out / "grid.csv")
+    need = ["speed", "ratio", "freq", *COST_NAMES, *(f"{k}_norm" for k in COST_NAMES)]
+    assert set(need + ["score", "fell"]) <= set(grid[0])
+    assert len(grid) == 18  # 2 speeds x 3 x 3, nothing clipped at 2 and 4 m/s
+    for r in grid:  # the fake kicks at 2.5 Hz: those fall and score 0
+        assert (r["fell"] == "1") == (float(r["freq"]) > 2.4)
+        assert (float(r["score"]) == 0.0) == (r["fell"] == "1")
+    top = _read(out / "top5.csv")
+    assert {"speed", "rank", "ratio", "freq", "score"} <= set(top[0])
+    assert sorted(r["rank"] for r in top if r["speed"] == "2") == list("12345")
+    assert all(r["fell"] == "0" for r in top)
+    sched = Polynomial.load(out / "schedule.json")
+    assert list(sched.ratio_coef) == pytest.approx(info["ratio_coef"])
+    assert info["paths"]["schedule"] == str(out / "schedule.json")
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--speed-max", "6"], "speed 5.5 m/s: outside the policy's trained range [0, 5]"),
+        (["--speed-min", "3", "--speed-max", "2"], "empty speed grid"),
+        (["--ratio-points", "0"], "grid points 0"),
+        (["--policy", "/nonexistent/policy"], "not found"),
+    ],
+)
+def test_search_bad_input_exits_2(tmp_path, capsys, argv, message) -> None:
+    pol = None if "--policy" in argv else FakePolicy()
+    assert search_main([*argv, "--out", str(tmp_path)], policy=pol) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_ray_address_without_ray_is_a_clear_error(tmp_path, capsys) -> None:
+    try:
+        import ray  # noqa: F401
+
+        pytest.skip("ray is installed")
+    except ImportError:
+        pass
+    argv = ["--quick", "--out", str(tmp_path), "--ray-address", "local"]
+    assert search_main(argv, policy=FakePolicy()) == 2
+    assert "needs Ray" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_search_over_local_ray(tmp_path) -> None:
+    pytest.importorskip("ray")
+    import ray
+
+    class Local:  # defined here so Ray ships it by value
+        def reset(self, mask=None) -> None:
+            pass
+
+        def act(self, obs: torch.Tensor) -> torch.Tensor:
+            return torch.zeros(obs.shape[0], 10)
+
+    ray.init(num_cpus=2, include_dashboard=False)
+    try:
+        argv = ["--quick", "--out", str(tmp_path), "--max-worlds", "6", "--ray-address", "local"]
+        assert search_main(argv, policy=Local()) == 0
+    finally:
+        ray.shutdown()
+    assert len(_read(tmp_path / "grid.csv")) == 18
