@@ -26,8 +26,9 @@ from typing import Any
 import numpy as np
 import torch
 
+from cassie_dash.analysis.batch import measurement_env, ramp_fn
 from cassie_dash.analysis.rollout import ActorPolicy, Trace, rollout
-from cassie_dash.analysis.search import check_speeds, measurement_env, ramp_fn, speed_values
+from cassie_dash.analysis.search import check_speeds, speed_values
 from cassie_dash.model.constants import JOINT_TORQUE_LIMIT, MOTOR_NAMES, TOTAL_MASS
 
 WEIGHT = TOTAL_MASS * 9.81
@@ -381,9 +382,10 @@ def run_mechanics(
     """Simulate the study, then write mechanics.csv and mechanics.png into `out`."""
     from pathlib import Path
 
+    from cassie_dash.analysis.batch import concat, map_chunks
     from cassie_dash.analysis.figures import mechanics_figure, write_table
     from cassie_dash.analysis.human import human_curves, human_points
-    from cassie_dash.analysis.search import concat, map_chunks, trained_speed_range
+    from cassie_dash.analysis.search import trained_speed_range
 
     speeds = mechanics_speeds(cfg, trained_speed_range(policy))
     worlds = study_worlds(speeds, fitted, top5)

@@ -34,19 +34,22 @@ from typing import Any
 
 import numpy as np
 import torch
-from rich.progress import Progress
 
+from cassie_dash.analysis.batch import (
+    chunks_by_settle,
+    concat,
+    map_chunks,
+    measurement_env,
+    ramp_fn,
+    substeps_for,
+)
 from cassie_dash.analysis.figures import schedule_figure, write_table
-from cassie_dash.analysis.rollout import ActorPolicy, eval_config, rollout
+from cassie_dash.analysis.rollout import ActorPolicy, rollout
 from cassie_dash.gait.schedule import FREQ_RANGE, RATIO_RANGE, HandTuned, Polynomial
 from cassie_dash.model.constants import JOINT_TORQUE_LIMIT, NOLOAD_SPEED_JOINT, TOTAL_MASS
-from cassie_dash.model.mjcf import ModelConfig
-from cassie_dash.tasks.run import RunTask
 
 COST_NAMES = ("speed_error", "cot", "torque", "motor_speed")
 """Raw cost columns, in grid.csv order."""
-POLICY_DT = 0.025
-"""Policy step [s] (40 Hz)."""
 TRAINED_SPEED_RANGE = (0.0, 5.0)
 """Forward speeds [m/s] the running policy is trained on, when its metadata does not say."""
 
@@ -96,17 +99,6 @@ class SearchConfig:
         base = dict(speed_min=2.0, speed_max=4.0, speed_step=2.0, ratio_points=3, freq_points=3)
         base |= dict(settle_min=10, settle_max=10, window=10, top_k=5)
         return cls(**(base | overrides))
-
-
-def substeps_for(physics_dt: float, hold: int = 1) -> int:
-    """Physics steps per env step so that `hold` env steps make one 40 Hz policy step."""
-    n = POLICY_DT / physics_dt / hold
-    if physics_dt <= 0 or abs(n - round(n)) > 1e-6 or round(n) < 1:
-        raise ValueError(
-            f"physics_dt={physics_dt} s with {hold} records per policy step: "
-            f"{POLICY_DT} s must be a whole multiple of physics_dt * {hold}"
-        )
-    return round(n)
 
 
 # --- the grid ------------------------------------------------------------------------------
@@ -169,39 +161,6 @@ def settle_steps(speed: np.ndarray, cfg: SearchConfig) -> np.ndarray:
     (v0, v1), (s0, s1) = cfg.settle_speeds, (cfg.settle_min, cfg.settle_max)
     u = np.clip((np.asarray(speed) - v0) / max(v1 - v0, 1e-9), 0.0, 1.0)
     return np.maximum(1, np.round(s0 + u * (s1 - s0))).astype(int)
-
-
-# --- measurement ---------------------------------------------------------------------------
-class FixedStartRun(RunTask):
-    """The running task with one start for all worlds: nominal stand, at rest, phase 0."""
-
-    def _start_state(self, ids: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        n = int(ids.numel())
-        return self.nominal_qpos.expand(n, -1).clone(), torch.zeros(n, self.sim.model.nv)
-
-    def _reset_task(self, ids: torch.Tensor) -> None:
-        super()._reset_task(ids)
-        self.phase[ids] = 0.0
-        self._update_swing()
-
-
-def measurement_env(n: int, physics_dt: float, nthread: int, hold: int = 1) -> FixedStartRun:
-    """A deterministic fixed-start env of n worlds recording `hold` times per policy step."""
-    sub = substeps_for(physics_dt, hold)
-    return FixedStartRun(
-        eval_config(n, nthread=nthread, substeps=sub, model=ModelConfig(physics_dt))
-    )
-
-
-def ramp_fn(speed: torch.Tensor, ramp: torch.Tensor, on_step: Callable[[], None] | None = None):
-    """speed_fn(t) for `rollout`: each world's command ramps to its speed over its `ramp` steps."""
-
-    def fn(t: int) -> torch.Tensor:
-        if on_step is not None:
-            on_step()
-        return speed * ((t + 1) / ramp.clamp(min=1)).clamp(max=1.0)
-
-    return fn
 
 
 def window_costs(tr, start: torch.Tensor, window: int, target: torch.Tensor) -> dict:
@@ -316,72 +275,6 @@ def score_table(grid: Mapping[str, np.ndarray], raw: Mapping[str, np.ndarray], k
 
 
 # --- running ---------------------------------------------------------------------------------
-def chunks_by_settle(settle: np.ndarray, max_worlds: int) -> list[np.ndarray]:
-    """Indices in settle order, cut into chunks of <= max_worlds (short rollouts together)."""
-    if max_worlds < 1:
-        raise ValueError(f"max_worlds={max_worlds}: need >= 1")
-    order = np.argsort(settle, kind="stable")
-    return [order[i : i + max_worlds] for i in range(0, len(order), max_worlds)]
-
-
-def map_chunks(
-    fn: Callable[..., dict[str, np.ndarray]],
-    policy: ActorPolicy,
-    jobs: list[dict[str, Any]],
-    steps: list[int],
-    label: str,
-    progress: bool = True,
-    ray_address: str | None = None,
-) -> list[dict[str, np.ndarray]]:
-    """fn(policy, **job) for every job, in turn here or as Ray tasks, with a progress bar over
-    world-steps (`steps[i]` per world of job i); results in job order."""
-    sizes = [len(j["speed"]) for j in jobs]
-    outs: list = [None] * len(jobs)
-    with Progress(disable=not progress) as bar:
-        total = sum(n * s for n, s in zip(sizes, steps, strict=True))
-        task = bar.add_task(f"{label}: 0/{sum(sizes)} rollouts", total=total)
-        local = (
-            (i, fn(policy, **job, on_step=lambda n=sizes[i]: bar.advance(task, n)))
-            for i, job in enumerate(jobs)
-        )
-        results = _ray_results(fn, policy, jobs, ray_address) if ray_address else local
-        finished = worlds = 0
-        for i, res in results:
-            outs[i] = res
-            finished, worlds = finished + sizes[i] * steps[i], worlds + sizes[i]
-            desc = f"{label}: {worlds}/{sum(sizes)} rollouts"
-            bar.update(task, completed=finished, description=desc)
-    return outs
-
-
-def _ray_results(fn, policy, jobs: list[dict[str, Any]], address: str):
-    """Yield (job index, result) as Ray tasks finish ('local' starts a local instance)."""
-    try:
-        import ray
-    except ImportError as e:
-        raise ImportError("--ray-address needs Ray: pip install 'cassie_dash[ray]'") from e
-    if not ray.is_initialized():
-        ray.init(address=None if address == "local" else address, log_to_driver=False)
-    remote = ray.remote(num_cpus=jobs[0]["cfg"].nthread)(fn)
-    pref = ray.put(policy)
-    pending = {remote.remote(pref, **job): i for i, job in enumerate(jobs)}
-    while pending:
-        ready, _ = ray.wait(list(pending), num_returns=1)
-        yield pending.pop(ready[0]), ray.get(ready[0])
-
-
-def concat(parts: list[dict[str, np.ndarray]], idx: list[np.ndarray], m: int) -> dict:
-    """Reassemble per-chunk columns into grid order."""
-    out = {}
-    for k in parts[0]:
-        first = np.asarray(parts[0][k])
-        col = np.empty((m, *first.shape[1:]), dtype=first.dtype)
-        for p, ix in zip(parts, idx, strict=True):
-            col[ix] = p[k]
-        out[k] = col
-    return out
-
-
 def simulate_grid(
     policy: ActorPolicy,
     grid: Mapping[str, np.ndarray],
