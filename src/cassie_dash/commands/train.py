@@ -113,7 +113,10 @@ def _train(name: str, args: TrainRunArgs | TrainStandArgs) -> int:
         f"wall {out['wall_s']:.0f} s  checkpoint {out['checkpoint']}"
     )
     if out.get("interrupted"):
-        return 128 + int(out.get("signal") or 2)
+        import signal
+
+        sig = out.get("signal") or "SIGINT"
+        return 128 + int(getattr(signal, sig) if isinstance(sig, str) else sig)
     return 0
 
 

@@ -25,95 +25,33 @@ from typing import Any
 
 import torch
 
+from cassie_dash.dash.config import (
+    DONE,
+    EVENTS,
+    REASONS,
+    STAGES,
+    STOP_STRATEGIES,
+    DashConfig,
+    strategy_codes,
+)
 from cassie_dash.dash.phases import GaitPhases
 from cassie_dash.gait.schedule import FREQ_RANGE, GaitSchedule, resolve
 
-STAGES = ("stand", "accelerate", "run", "decelerate", "stop")
-"""The five stages, in order; index = stage code. `DONE` follows."""
-DONE = len(STAGES)
-EVENTS = ("stand", "accelerate", "run", "decelerate", "stop", "switch", "end")
-"""Columns of `DashOutcome.times`: the five stage starts, the standing takeover, the end."""
-STOP_STRATEGIES = ("immediate", "apex", "apex-neg")
-REASONS = ("", "fell", "timeout", "short", "contact", "moving")
-"""Failure reasons (code = index): none, fell, never finished, a foot not past the line, a foot
-unloaded at the end, pelvis still moving at the end."""
 RUN, STAND = 0, 1
+"""Active policy codes (`DashController.mode`)."""
 _EPS = 1e-6
 
 
-@dataclass(frozen=True)
-class DashConfig:
-    """The dash: target speed, stop strategy and the timing of the five stages."""
+def place_at_start(env: Any, x0: float, source: torch.Tensor | None = None) -> None:
+    """Reset every world, then move the pelvis to x = x0, y = 0 at rest (start behind the line).
 
-    speed: float = 4.0
-    """Target speed command [m/s], in (0, 5] (the running policy's training range)."""
-    stop: str = "apex-neg"
-    """Stop strategy: 'immediate', 'apex' or 'apex-neg'."""
-    schedule: str = "hand"
-    """Gait schedule: 'hand', 'optimized' or a schedule JSON file."""
-    distance: float = 100.0
-    """Finish line: pelvis x [m]."""
-    start_x: float = -0.5
-    """Pelvis start x [m] (feet behind the start line at x = 0)."""
-    stand_s: float = 2.0
-    """Stage 1: standing before the start signal [s]."""
-    accel_s: float = 2.0
-    """Stage 2: duration of the linear speed-command ramp 0 -> speed [s]."""
-    decel_s: float = 2.0
-    """Stage 4: duration of the linear ramp speed -> 0 after the finish line [s]."""
-    settle_s: float = 1.0
-    """Stage 4: stepping in place at 0 m/s after the ramp, before the stop signal [s]."""
-    neg_speed: float = -0.2
-    """'apex-neg': speed command while waiting for the apex [m/s], in [-1, 0]."""
-    neg_min_s: float = 0.5
-    """'apex-neg': least time at the negative command before an apex may switch [s]."""
-    hold_s: float = 3.0
-    """Stage 5: standing after the switch before success is judged [s]."""
-    max_race_s: float = 60.0
-    """A trial not past the finish line this long after the start signal fails [s]."""
-    still_speed: float = 0.05
-    """Success: pelvis speed at the end below this [m/s]."""
-    contact_force: float = 20.0
-    """Success: each foot's vertical GRF at the end above this [N]."""
-
-    def __post_init__(self) -> None:
-        if not (0.0 < self.speed <= 5.0):
-            raise ValueError(f"speed={self.speed} m/s: allowed range (0, 5]")
-        if self.stop not in STOP_STRATEGIES:
-            raise ValueError(f"stop={self.stop!r}: allowed {', '.join(STOP_STRATEGIES)}")
-        checks = {
-            "distance": (self.distance, 0.01, 1000.0),
-            "start_x": (self.start_x, -10.0, 0.0),
-            "stand_s": (self.stand_s, 0.0, 600.0),
-            "accel_s": (self.accel_s, 0.0, 600.0),
-            "decel_s": (self.decel_s, 0.0, 600.0),
-            "settle_s": (self.settle_s, 0.0, 600.0),
-            "neg_speed": (self.neg_speed, -1.0, 0.0),
-            "neg_min_s": (self.neg_min_s, 0.0, 60.0),
-            "hold_s": (self.hold_s, 0.0, 600.0),
-            "max_race_s": (self.max_race_s, 0.1, 3600.0),
-            "still_speed": (self.still_speed, 0.0, 10.0),
-            "contact_force": (self.contact_force, 0.0, 1000.0),
-        }
-        for name, (v, lo, hi) in checks.items():
-            if not (lo <= v <= hi) or not math.isfinite(v):
-                raise ValueError(f"DashConfig.{name}={v}: allowed range [{lo}, {hi}]")
-
-
-def strategy_codes(names: Sequence[str]) -> torch.Tensor:
-    """Stop strategy names -> (N,) codes (index into STOP_STRATEGIES)."""
-    bad = [s for s in names if s not in STOP_STRATEGIES]
-    if bad:
-        raise ValueError(f"stop strategy {bad[0]!r}: allowed {', '.join(STOP_STRATEGIES)}")
-    return torch.tensor([STOP_STRATEGIES.index(s) for s in names], dtype=torch.long)
-
-
-def place_at_start(env: Any, x0: float) -> None:
-    """Reset every world, then move the pelvis to x = x0, y = 0 at rest (start behind the line)."""
+    `source` (N,) optionally gives world i the start pose of world source[i] (paired trials)."""
     env.reset()
     s = env.sim.read()
     n = env.num_envs
     qpos, qvel = s.qpos.clone(), torch.zeros_like(s.qvel)
+    if source is not None:
+        qpos = qpos[source]
     qpos[:, 0], qpos[:, 1] = x0, 0.0
     env.sim.reset(torch.arange(n), qpos, qvel, env.neutral.expand(n, 10))
     env.prev_base_vel = torch.zeros(n, 3)
@@ -180,13 +118,14 @@ class DashController:
         run_policy: Any,
         stand_policy: Any,
         phases: GaitPhases,
-        cfg: DashConfig = DashConfig(),
+        cfg: DashConfig | None = None,
         schedule: GaitSchedule | None = None,
         strategies: Sequence[str] | None = None,
         place_start: Callable[[Any, float], None] = place_at_start,
         record_world: int | None = None,
     ) -> None:
         n = env.num_envs
+        cfg = cfg or DashConfig()
         self.env, self.run_policy, self.stand_policy = env, run_policy, stand_policy
         self.cfg, self.phases = cfg, phases
         self.schedule = schedule or resolve(cfg.schedule)

@@ -24,17 +24,19 @@ from cassie_dash.tasks.terms import rewards as R
 
 
 def default_run_weights() -> dict[str, TermWeight]:
+    """The clock reward of PRIOR_ART §3 with speed tracking strengthened (docs/TRAINING.md,
+    run 1b): with the original weights the policy learns to step in place at every command."""
     return {
-        "forward_speed": TermWeight(0.25, 1.5),
+        "forward_speed": TermWeight(0.45, 1.0),
         "lateral_speed": TermWeight(0.05, 2.0),
         "orientation": TermWeight(0.10, 30.0),
-        "swing_force_left": TermWeight(0.075, 0.01),
-        "swing_force_right": TermWeight(0.075, 0.01),
-        "stance_speed_left": TermWeight(0.075, 1.0),
-        "stance_speed_right": TermWeight(0.075, 1.0),
+        "swing_force_left": TermWeight(0.05, 0.01),
+        "swing_force_right": TermWeight(0.05, 0.01),
+        "stance_speed_left": TermWeight(0.05, 1.0),
+        "stance_speed_right": TermWeight(0.05, 1.0),
         "pelvis_acceleration": TermWeight(0.05, 0.01),
-        "action_change": TermWeight(0.10, 8.0),
-        "torque": TermWeight(0.10, 1.0),
+        "action_change": TermWeight(0.05, 8.0),
+        "torque": TermWeight(0.05, 1.0),
         "foot_orientation": TermWeight(0.0, 10.0),
     }
 
@@ -65,7 +67,7 @@ class RunTaskConfig(EnvConfig):
     """Increase of the top speed per promotion [m/s]."""
     curriculum_error: float = 0.35
     """Promote when the mean speed error of episodes near the top speed is below this [m/s]."""
-    init_speed_prob: float = 0.5
+    init_speed_prob: float = 0.8
     """Probability that a reset starts the pelvis moving at a fraction of the command [-]."""
     weights: dict[str, TermWeight] = field(default_factory=default_run_weights)
     """Reward terms: weight and kernel scale per term name."""

@@ -1,0 +1,312 @@
+"""`cassie-dash phases`, `cassie-dash poses` and `cassie-dash dash` (the 100 m dash layer).
+
+Bad input (a speed outside (0, 5], an unknown stop strategy, a missing policy or phases file)
+prints one `error: ...` line on stderr and exits 2.
+"""
+
+from __future__ import annotations
+
+import os
+import shlex
+import sys
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Annotated, Any
+
+import numpy as np
+import tyro
+
+from cassie_dash.cli import _table, command, emit_json
+from cassie_dash.dash.controller import EVENTS, STAGES, DashConfig
+
+BAD_INPUT = 2
+
+
+def _guarded(fn: Callable[[], int]) -> int:
+    """Run a command body; bad input -> message on stderr, exit 2."""
+    try:
+        return fn()
+    except (ValueError, FileNotFoundError) as err:
+        print(f"error: {err}", file=sys.stderr, flush=True)
+        return BAD_INPUT
+
+
+def _parse(cls: type, argv: list[str], prog: str) -> Any:
+    """tyro parse; tyro reports a config's own ValueError (e.g. a bad speed) and exits 2."""
+    return tyro.cli(cls, args=argv, prog=prog)
+
+
+def _load_run_policy(path: str) -> Any:
+    from cassie_dash.dash.trials import RUN_OBS_DIM, require_policy
+    from cassie_dash.learn.policy import Policy
+
+    return Policy.load(require_policy(path, "run"), obs_dim=RUN_OBS_DIM)
+
+
+# --- phases ---------------------------------------------------------------------------------------
+@dataclass
+class PhasesArgs:
+    """Measure the running policy's start phase (GRF crossing) and apex phases stepping in place;
+    writes the JSON (kept with the policy) and two figures beside it."""
+
+    policy: str = "policies/run"
+    """Running policy: a folder (policy.pt + meta.json) or a checkpoint .pt."""
+    steps: int = 1200
+    """Policy steps per world."""
+    settle: int = 80
+    """First steps per world left out of the statistics."""
+    worlds: int = 4
+    """Parallel worlds."""
+    out: str = "policies/run/phases.json"
+    """Output JSON; figures <stem>_grf.png and <stem>_height.png go beside it."""
+    seed: int = 0
+    """Seed of the start perturbations."""
+    threads: int = 2
+    """Simulator threads."""
+    json: bool = False
+    """Print the phases as one JSON object as the last line."""
+
+
+@command("phases")
+def phases_cmd(argv: list[str], prog: str) -> int:
+    return _guarded(lambda: _phases(_parse(PhasesArgs, argv, prog)))
+
+
+def _phases(args: PhasesArgs) -> int:
+    from cassie_dash.dash.figures import plot_phase_grf, plot_phase_height
+    from cassie_dash.dash.phases import GaitPhases, PhaseConfig, measure_phases, policy_sha256
+
+    cfg = PhaseConfig(
+        steps=args.steps, settle_steps=args.settle, worlds=args.worlds, seed=args.seed,
+        nthread=args.threads,
+    )  # fmt: skip
+    policy = _load_run_policy(args.policy)
+    est, tr = measure_phases(policy, cfg, progress=True)
+    regen = (
+        f"cassie-dash phases --policy {shlex.quote(args.policy)} --steps {args.steps} "
+        f"--settle {args.settle} --worlds {args.worlds} --seed {args.seed} "
+        f"--out {shlex.quote(args.out)}"
+    )
+    meta = est.meta | {
+        "policy": {"path": args.policy, "sha256": policy_sha256(args.policy)},
+        "command": regen,
+    }
+    ph = GaitPhases(**{**asdict(est), "meta": meta})
+    out = Path(args.out)
+    ph.save(out)
+    v = tr.valid
+    phase, grf, z = tr.phase[v], tr.grf[v], tr.foot_z[v]
+    foot_phase = np.stack([phase, np.remainder(phase + 0.5, 1.0)], axis=-1)
+    grf_png = out.with_name(f"{out.stem}_grf.png")
+    height_png = out.with_name(f"{out.stem}_height.png")
+    plot_phase_grf(phase, grf, (ph.crossing_left, ph.crossing_right), grf_png)
+    plot_phase_height(foot_phase, z, ph.apex_phase, height_png)
+    if est.meta["fell_worlds"]:
+        print(
+            f"warning: {est.meta['fell_worlds']}/{args.worlds} worlds fell while stepping in place"
+        )
+    print(
+        f"start phase {ph.start_phase:.3f} (crossings L {ph.crossing_left:.3f} / "
+        f"R {ph.crossing_right:.3f}, n = {ph.n_crossings})  apex L {ph.apex_phase[0]:.3f} "
+        f"R {ph.apex_phase[1]:.3f} ({ph.swing_source}, swings {ph.n_swings})\n"
+        f"wrote {out}, {grf_png}, {height_png}"
+    )
+    if args.json:
+        emit_json({"path": str(out), **asdict(ph)})
+    return 0
+
+
+# --- poses ----------------------------------------------------------------------------------------
+@dataclass
+class PosesArgs:
+    """Record the pose library of the running policy (stepping in place, slow walking) for the
+    standing task's resets."""
+
+    policy: str = "policies/run"
+    """Running policy: a folder (policy.pt + meta.json) or a checkpoint .pt."""
+    out: str = "policies/poses.npz"
+    """Output .npz (qpos, qvel, phase, command, ratio, freq)."""
+    steps: int = 400
+    """Policy steps per world."""
+    every: int = 8
+    """Keep every n-th step after the settle."""
+    seed: int = 0
+    """Seed of the start perturbations."""
+    threads: int = 2
+    """Simulator threads."""
+    json: bool = False
+    """Print {"path", "poses", "bytes"} as the last line."""
+
+
+@command("poses")
+def poses_cmd(argv: list[str], prog: str) -> int:
+    return _guarded(lambda: _poses(_parse(PosesArgs, argv, prog)))
+
+
+def _poses(args: PosesArgs) -> int:
+    from cassie_dash.dash.poses import PoseConfig, collect_poses, save_poses
+
+    cfg = PoseConfig(steps=args.steps, every=args.every, seed=args.seed, nthread=args.threads)
+    lib = collect_poses(_load_run_policy(args.policy), cfg, progress=True)
+    save_poses(lib, args.out)
+    k, size = int(lib["qpos"].shape[0]), Path(args.out).stat().st_size
+    cmds = sorted({round(float(c), 3) for c in lib["command"]})
+    print(f"wrote {args.out}: {k} poses, {size / 1024:.0f} KiB, commands {cmds}")
+    if args.json:
+        emit_json({"path": args.out, "poses": k, "bytes": size})
+    return 0
+
+
+# --- dash -----------------------------------------------------------------------------------------
+@dataclass
+class DashArgs:
+    """Run the 100 m dash: stand, start, accelerate, run, finish, slow down, stop and stand.
+    Writes trials.csv, speed.png, summary.json (and dash.mp4, stop_study.csv) into --out."""
+
+    dash: Annotated[DashConfig, tyro.conf.OmitArgPrefixes] = field(default_factory=DashConfig)
+    """Speed, stop strategy, schedule and stage timing (flags without a prefix)."""
+    trials: int | None = None
+    """Trials as batched worlds (default 1; with --study-stop, per strategy, default 25)."""
+    dr: bool = False
+    """Dynamics randomization and sensor noise (else the deterministic evaluation task)."""
+    video: bool = False
+    """Render trial 0 to dash.mp4 (headless: MUJOCO_GL=egl; needs ffmpeg)."""
+    out: str = "runs/dash"
+    """Output folder."""
+    json: bool = False
+    """Last stdout line: one JSON object (time_s, avg_speed: means over successful trials;
+    success: bool for one trial, else the successful fraction; trials)."""
+    study_stop: bool = False
+    """Compare the stop strategies (immediate, apex, apex-neg), paired trials; stop_study.csv."""
+    run_policy: str = "policies/run"
+    """Running policy folder (with phases.json) or checkpoint .pt."""
+    stand_policy: str = "policies/stand"
+    """Standing policy folder or checkpoint .pt."""
+    phases: str | None = None
+    """Phases JSON (default: phases.json in/beside the running policy)."""
+    seed: int = 0
+    """Seed of the start perturbations (and of randomization with --dr)."""
+    threads: int = 2
+    """Simulator threads."""
+
+
+@command("dash")
+def dash_cmd(argv: list[str], prog: str) -> int:
+    return _guarded(lambda: _dash(_parse(DashArgs, argv, prog)))
+
+
+def _dash(args: DashArgs) -> int:
+    from cassie_dash.dash import trials as T
+    from cassie_dash.gait.schedule import resolve
+
+    cfg = args.dash
+    resolve(cfg.schedule)  # a bad schedule fails before any simulation
+    n = args.trials if args.trials is not None else (25 if args.study_stop else 1)
+    if not 1 <= n <= 10_000:
+        raise ValueError(f"trials={n}: allowed range [1, 10000]")
+    if args.video:
+        _check_video()
+    run_p, stand_p = T.load_policies(args.run_policy, args.stand_policy)
+    phases = T.phases_for(args.run_policy, args.phases)
+    out = Path(args.out)
+    common = dict(dr=args.dr, seed=args.seed, nthread=args.threads, progress=True)
+    if args.study_stop:
+        rows, outcome = T.stop_study(run_p, stand_p, phases, cfg, trials=n, **common)
+        T.write_study_csv(rows, out / "stop_study.csv")
+        T.write_trials_csv(outcome, out / "trials.csv")
+        _table([{k: (f"{v:.3f}" if isinstance(v, float) else v) for k, v in r.items()}
+                for r in rows])  # fmt: skip
+        print(f"wrote {out / 'stop_study.csv'}, {out / 'trials.csv'}")
+        if args.json:
+            emit_json({"study": rows, "trials_per_strategy": n, "speed": cfg.speed})
+        return 0
+    outcome, env = T.run_trials(
+        run_p, stand_p, phases, cfg, trials=n, record_world=0 if args.video else None, **common
+    )
+    T.write_trials_csv(outcome, out / "trials.csv")
+    summary = T.summarize(outcome) | {"speed": cfg.speed, "stop": cfg.stop}
+    summary |= {"schedule": cfg.schedule, "dr": args.dr}
+    T.atomic_write_text(out / "summary.json", _json_text(summary))
+    _speed_figure(outcome, env.policy_dt, out / "speed.png")
+    _print_trials(outcome)
+    written = [out / "trials.csv", out / "speed.png", out / "summary.json"]
+    if args.video:
+        written.append(_video(outcome, env, out / "dash.mp4"))
+    print("wrote " + ", ".join(str(p) for p in written))
+    if args.json:
+        emit_json(summary)
+    return 0
+
+
+def _json_text(obj: dict) -> str:
+    import json
+
+    return json.dumps(obj, indent=2) + "\n"
+
+
+def _check_video() -> None:
+    from cassie_dash.dash.video import ensure_ffmpeg
+
+    if not os.environ.get("MUJOCO_GL") and not os.environ.get("DISPLAY"):
+        raise ValueError("--video without a display needs MUJOCO_GL=egl (or osmesa) set")
+    try:
+        ensure_ffmpeg()
+    except RuntimeError as err:
+        raise ValueError(str(err)) from err
+
+
+def _race_clock(outcome: Any, time: np.ndarray) -> np.ndarray:
+    """Trial 0's race clock at each record time: 0 before the start, frozen at the finish."""
+    t0 = float(outcome.times[0, EVENTS.index("accelerate")])
+    race = time - t0 if np.isfinite(t0) else np.zeros_like(time)
+    fin = float(outcome.finish_time[0])
+    race = np.clip(race, 0.0, fin if np.isfinite(fin) else None)
+    return race
+
+
+def _speed_figure(outcome: Any, dt: float, path: Path) -> None:
+    from cassie_dash.dash.figures import plot_speed
+
+    rec = outcome.record
+    t0 = float(outcome.times[0, EVENTS.index("accelerate")])
+    t0 = t0 if np.isfinite(t0) else 0.0
+    time = rec.time.numpy() - t0
+    speed = rec.speed.numpy()
+    switches = [
+        (float(outcome.times[0, EVENTS.index("accelerate")]) - t0, "running policy"),
+        (float(outcome.times[0, EVENTS.index("switch")]) - t0, "standing policy"),
+    ]
+    others = speed[:, 1:] if speed.shape[1] > 1 else None
+    plot_speed(
+        time, speed[:, 0], rec.cmd[:, 0].numpy(), switches, float(outcome.finish_time[0]), path,
+        others=others,
+    )  # fmt: skip
+
+
+def _print_trials(outcome: Any) -> None:
+    rows = outcome.rows()
+    if len(rows) <= 30:
+        keep = ("trial", "time_s", "avg_speed", "success", "stop", "fell_stage", "fail_reason")
+        _table([{k: (f"{r[k]:.2f}" if isinstance(r[k], float) else r[k]) for k in keep}
+                for r in rows])  # fmt: skip
+    ok = outcome.success
+    line = f"success {int(ok.sum())}/{int(ok.numel())}"
+    if bool(ok.any()):
+        t, v = float(outcome.finish_time[ok].mean()), float(outcome.avg_speed[ok].mean())
+        line += f"  time {t:.2f} s  avg speed {v:.2f} m/s"
+    print(line)
+
+
+def _video(outcome: Any, env: Any, path: Path) -> Path:
+    from cassie_dash.dash.video import render_dash
+
+    rec = outcome.record
+    stage = [STAGES[s] if s < len(STAGES) else "done" for s in rec.stage[:, 0].tolist()]
+    frames = render_dash(
+        env.sim.model_of(0), rec.qpos.numpy().astype(np.float64),
+        _race_clock(outcome, rec.time.numpy()), rec.speed[:, 0].numpy(), stage, path,
+        env.policy_dt, progress=True,
+    )  # fmt: skip
+    print(f"video: {frames} frames")
+    return path

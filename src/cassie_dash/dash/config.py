@@ -1,0 +1,87 @@
+"""Configuration and vocabulary of the 100 m dash: stages, events, stop strategies, failure
+reasons and the `DashConfig` of the state machine (`controller.DashController`)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import torch
+
+STAGES = ("stand", "accelerate", "run", "decelerate", "stop")
+"""The five stages, in order; index = stage code. `DONE` follows."""
+DONE = len(STAGES)
+EVENTS = ("stand", "accelerate", "run", "decelerate", "stop", "switch", "end")
+"""Columns of `DashOutcome.times`: the five stage starts, the standing takeover, the end."""
+STOP_STRATEGIES = ("immediate", "apex", "apex-neg")
+REASONS = ("", "fell", "timeout", "short", "contact", "moving")
+"""Failure reasons (code = index): none, fell, never finished, a foot not past the line, a foot
+unloaded at the end, pelvis still moving at the end."""
+
+
+@dataclass(frozen=True)
+class DashConfig:
+    """The dash: target speed, stop strategy and the timing of the five stages."""
+
+    speed: float = 4.0
+    """Target speed command [m/s], in (0, 5] (the running policy's training range)."""
+    stop: str = "apex-neg"
+    """Stop strategy: 'immediate', 'apex' or 'apex-neg'."""
+    schedule: str = "hand"
+    """Gait schedule: 'hand', 'optimized' or a schedule JSON file."""
+    distance: float = 100.0
+    """Finish line: pelvis x [m]."""
+    start_x: float = -0.5
+    """Pelvis start x [m] (feet behind the start line at x = 0)."""
+    stand_s: float = 2.0
+    """Stage 1: standing before the start signal [s]."""
+    accel_s: float = 2.0
+    """Stage 2: duration of the linear speed-command ramp 0 -> speed [s]."""
+    decel_s: float = 2.0
+    """Stage 4: duration of the linear ramp speed -> 0 after the finish line [s]."""
+    settle_s: float = 1.0
+    """Stage 4: stepping in place at 0 m/s after the ramp, before the stop signal [s]."""
+    neg_speed: float = -0.2
+    """'apex-neg': speed command while waiting for the apex [m/s], in [-1, 0]."""
+    neg_min_s: float = 0.5
+    """'apex-neg': least time at the negative command before an apex may switch [s]."""
+    hold_s: float = 3.0
+    """Stage 5: standing after the switch before success is judged [s]."""
+    max_race_s: float = 60.0
+    """A trial not past the finish line this long after the start signal fails [s]."""
+    still_speed: float = 0.05
+    """Success: pelvis speed at the end below this [m/s]."""
+    contact_force: float = 20.0
+    """Success: each foot's vertical GRF at the end above this [N]."""
+
+    def __post_init__(self) -> None:
+        if not (0.0 < self.speed <= 5.0):
+            raise ValueError(f"speed={self.speed} m/s: allowed range (0, 5]")
+        if self.stop not in STOP_STRATEGIES:
+            raise ValueError(f"stop={self.stop!r}: allowed {', '.join(STOP_STRATEGIES)}")
+        checks = {
+            "distance": (self.distance, 0.01, 1000.0),
+            "start_x": (self.start_x, -10.0, 0.0),
+            "stand_s": (self.stand_s, 0.0, 600.0),
+            "accel_s": (self.accel_s, 0.0, 600.0),
+            "decel_s": (self.decel_s, 0.0, 600.0),
+            "settle_s": (self.settle_s, 0.0, 600.0),
+            "neg_speed": (self.neg_speed, -1.0, 0.0),
+            "neg_min_s": (self.neg_min_s, 0.0, 60.0),
+            "hold_s": (self.hold_s, 0.0, 600.0),
+            "max_race_s": (self.max_race_s, 0.1, 3600.0),
+            "still_speed": (self.still_speed, 0.0, 10.0),
+            "contact_force": (self.contact_force, 0.0, 1000.0),
+        }
+        for name, (v, lo, hi) in checks.items():
+            if not (lo <= v <= hi) or not math.isfinite(v):
+                raise ValueError(f"DashConfig.{name}={v}: allowed range [{lo}, {hi}]")
+
+
+def strategy_codes(names: Sequence[str]) -> torch.Tensor:
+    """Stop strategy names -> (N,) codes (index into STOP_STRATEGIES)."""
+    bad = [s for s in names if s not in STOP_STRATEGIES]
+    if bad:
+        raise ValueError(f"stop strategy {bad[0]!r}: allowed {', '.join(STOP_STRATEGIES)}")
+    return torch.tensor([STOP_STRATEGIES.index(s) for s in names], dtype=torch.long)

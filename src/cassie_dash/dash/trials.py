@@ -1,0 +1,214 @@
+"""Dash trials: batched worlds (one per trial) on the evaluation running task, their CSV, summary
+and the stop-strategy study (success rates with Wilson 95 % intervals).
+
+Physics at 2 kHz (`ModelConfig(timestep=0.0005)`, 50 substeps = 40 Hz policy), no observation
+noise or dynamics randomization unless `dr`, no time-outs. Without `dr` the trials differ only by
+the running task's start perturbations (hip joints, heading +-0.1 rad) drawn from the seed.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from cassie_dash.dash.controller import (
+    STOP_STRATEGIES,
+    DashConfig,
+    DashController,
+    DashOutcome,
+    place_at_start,
+)
+from cassie_dash.dash.phases import GaitPhases, policy_sha256
+from cassie_dash.io import atomic_write_text
+
+RUN_OBS_DIM, STAND_OBS_DIM = 40, 35
+
+
+def make_dash_env(n: int, dr: bool = False, seed: int = 0, nthread: int = 2) -> Any:
+    """The evaluation running task for `n` trials, 2 kHz physics, auto-reset off."""
+    from cassie_dash.analysis.rollout import eval_config
+    from cassie_dash.model.mjcf import ModelConfig
+    from cassie_dash.tasks.run import RunTask
+
+    cfg = eval_config(n, dr=dr, seed=seed, nthread=nthread)
+    env = RunTask(replace(cfg, substeps=50, model=ModelConfig(timestep=0.0005)))
+    env.auto_reset = False
+    return env
+
+
+def _missing(path: str | Path, role: str) -> str | None:
+    """What is missing for the `role` policy at `path` (None if it can be loaded)."""
+    p = Path(path)
+    if p.is_dir():
+        gone = [str(p / f) for f in ("policy.pt", "meta.json") if not (p / f).is_file()]
+        return f"{role} policy: {' and '.join(gone)} missing" if gone else None
+    if p.is_file():
+        return None
+    return f"{role} policy: {p / 'policy.pt'} missing (no folder or checkpoint file {p})"
+
+
+def require_policy(path: str | Path, role: str) -> Path:
+    """The policy to load for `role` ('run' or 'stand'); a clear error naming what's missing."""
+    msg = _missing(path, role)
+    if msg:
+        raise FileNotFoundError(msg)
+    return Path(path)
+
+
+def load_policies(run_path: str | Path, stand_path: str | Path) -> tuple[Any, Any]:
+    """Load the running (40 obs) and standing (35 obs) policies; both are checked first and
+    every missing file is named (no substitution)."""
+    from cassie_dash.learn.policy import Policy
+
+    gone = [m for m in (_missing(run_path, "run"), _missing(stand_path, "stand")) if m]
+    if gone:
+        raise FileNotFoundError("; ".join(gone))
+    return Policy.load(run_path, obs_dim=RUN_OBS_DIM), Policy.load(
+        stand_path, obs_dim=STAND_OBS_DIM
+    )
+
+
+def phases_for(run_path: str | Path, phases_path: str | Path | None = None) -> GaitPhases:
+    """The phases JSON of a running policy (default: phases.json in its folder / beside it);
+    warns on stderr if it was measured on a different policy file."""
+    import sys
+
+    p = Path(run_path)
+    path = Path(phases_path) if phases_path else (p if p.is_dir() else p.parent) / "phases.json"
+    ph = GaitPhases.load(path)
+    sha = ph.meta.get("policy", {}).get("sha256")
+    if sha and sha != policy_sha256(run_path):
+        print(f"warning: {path} was measured on another policy file than {p}", file=sys.stderr)
+    return ph
+
+
+def run_trials(
+    run_policy: Any,
+    stand_policy: Any,
+    phases: GaitPhases,
+    cfg: DashConfig | None = None,
+    trials: int = 1,
+    dr: bool = False,
+    seed: int = 0,
+    nthread: int = 2,
+    strategies: Sequence[str] | None = None,
+    record_world: int | None = None,
+    place_start: Callable[[Any, float], None] = place_at_start,
+    progress: bool = False,
+) -> tuple[DashOutcome, Any]:
+    """Run `trials` dashes as batched worlds; returns the outcome and the env (for rendering)."""
+    if not 1 <= trials <= 10_000:
+        raise ValueError(f"trials={trials}: allowed range [1, 10000]")
+    cfg = cfg or DashConfig()
+    env = make_dash_env(trials, dr=dr, seed=seed, nthread=nthread)
+    ctrl = DashController(
+        env, run_policy, stand_policy, phases, cfg, strategies=strategies,
+        place_start=place_start, record_world=record_world,
+    )  # fmt: skip
+    return ctrl.run(progress=progress), env
+
+
+def _mean(x: torch.Tensor) -> float | None:
+    return float(x.mean()) if x.numel() else None
+
+
+def summarize(out: DashOutcome) -> dict[str, Any]:
+    """The --json summary. time_s / avg_speed: means over successful trials (None if none);
+    finish_time_s: mean race time over trials that reached the line (even if they fell later);
+    success: bool for one trial, else the fraction of successful trials."""
+    n = int(out.success.numel())
+    ok = out.success
+    reached = torch.isfinite(out.finish_time)
+    return {
+        "time_s": _mean(out.finish_time[ok]),
+        "avg_speed": _mean(out.avg_speed[ok]),
+        "success": bool(ok[0]) if n == 1 else float(ok.float().mean()),
+        "trials": n,
+        "n_success": int(ok.sum()),
+        "finish_time_s": _mean(out.finish_time[reached]),
+        "n_finished": int(reached.sum()),
+    }
+
+
+def _csv_text(rows: list[dict[str, Any]]) -> str:
+    buf = io.StringIO()
+    if rows:
+        w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{v:.4f}" if isinstance(v, float) else v) for k, v in r.items()})
+    return buf.getvalue()
+
+
+def write_trials_csv(out: DashOutcome, path: str | Path) -> None:
+    """trials.csv: trial, time_s, avg_speed, success, stop, t_<event> ..., fell_stage, reason."""
+    atomic_write_text(path, _csv_text(out.rows()))
+
+
+def wilson(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion k / n (95 % by default)."""
+    if n <= 0:
+        return (float("nan"), float("nan"))
+    p = k / n
+    den = 1 + z * z / n
+    mid = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return (max(0.0, mid - half), min(1.0, mid + half))
+
+
+def stop_study(
+    run_policy: Any,
+    stand_policy: Any,
+    phases: GaitPhases,
+    cfg: DashConfig | None = None,
+    trials: int = 25,
+    dr: bool = False,
+    seed: int = 0,
+    nthread: int = 2,
+    progress: bool = False,
+) -> tuple[list[dict[str, Any]], DashOutcome]:
+    """`trials` dashes per stop strategy, all strategies in one batch. Paired: trial i of every
+    strategy starts from the same pose, so without `dr` the strategies differ only at the stop."""
+    names = [s for s in STOP_STRATEGIES for _ in range(trials)]
+    source = torch.arange(len(names)) % trials
+
+    def paired(env: Any, x0: float) -> None:
+        place_at_start(env, x0, source)
+
+    out, _ = run_trials(
+        run_policy, stand_policy, phases, cfg, trials=len(names), dr=dr, seed=seed,
+        nthread=nthread, strategies=names, place_start=paired, progress=progress,
+    )  # fmt: skip
+    rows = []
+    for code, name in enumerate(STOP_STRATEGIES):
+        sel = out.strategy == code
+        finished = sel & torch.isfinite(out.finish_time)
+        k, n = int(out.success[sel].sum()), int(sel.sum())
+        lo, hi = wilson(k, n)
+        stop_fail = finished & ~out.success
+        rows.append(
+            {
+                "stop": name,
+                "trials": n,
+                "finished": int(finished.sum()),
+                "success": k,
+                "rate": k / n,
+                "ci_low": lo,
+                "ci_high": hi,
+                "failed_after_finish": int(stop_fail.sum()),
+            }
+        )
+    return rows, out
+
+
+def write_study_csv(rows: list[dict[str, Any]], path: str | Path) -> None:
+    """stop_study.csv: stop, trials, finished, success, rate, ci_low, ci_high and
+    failed_after_finish (reached the line, then failed)."""
+    atomic_write_text(path, _csv_text(rows))

@@ -1,0 +1,239 @@
+"""The dash layer: the five-stage state machine on a scripted environment with scripted policies,
+stop strategies, falls, LSTM-reset masks, bad input, phase estimation on synthetic traces."""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import torch
+
+from cassie_dash.dash.controller import (
+    EVENTS,
+    STAGES,
+    STOP_STRATEGIES,
+    DashConfig,
+    DashController,
+)
+from cassie_dash.dash.phases import GaitPhases, circular_median, estimate_phases
+from cassie_dash.dash.trials import summarize, wilson
+
+DT = 0.025
+CFG = DashConfig(
+    speed=2.0, distance=1.0, stand_s=0.25, accel_s=0.25, decel_s=0.25, settle_s=0.1,
+    neg_min_s=0.2, hold_s=0.25, max_race_s=5.0,
+)  # fmt: skip
+PHASES = GaitPhases(start_phase=0.3, apex_phase=(0.8, 0.8))
+
+
+class FakeEnv:
+    """Scripted stand-in for RunTask: the pelvis moves at the speed command while the running
+    policy acts (action 1), stands still with both feet loaded under the standing policy
+    (action 0); the clock advances by freq * dt; `fall_at` world -> step makes it terminate."""
+
+    def __init__(self, n: int, fall_at: dict[int, int] | None = None):
+        self.num_envs, self.policy_dt = n, DT
+        self.phase = torch.zeros(n)
+        self.speed_cmd, self.freq = torch.zeros(n), torch.ones(n)
+        self.fall_at = fall_at or {}
+        self.k = 0
+        self.auto_reset = True
+        self._state = SimpleNamespace(
+            base_pos=torch.zeros(n, 3),
+            base_vel_h=torch.zeros(n, 3),
+            foot_pos=torch.zeros(n, 2, 3),
+            foot_force=torch.zeros(n, 2, 3),
+        )
+        self.log: list[dict[str, torch.Tensor]] = []
+
+    def place(self, x0: float) -> None:
+        self._state.base_pos[:, 0] = x0
+        self._state.base_pos[:, 2] = 1.0
+
+    def set_commands(self, speed, ratio, freq) -> None:
+        self.speed_cmd, self.freq = speed.clone(), freq.clone()
+
+    def get_observations(self) -> dict[str, torch.Tensor]:
+        return {"policy": torch.zeros(self.num_envs, 40)}
+
+    def step(self, action: torch.Tensor):
+        run = action[:, 0] > 0.5
+        self.log.append({"phase": self.phase.clone(), "cmd": self.speed_cmd.clone(), "run": run})
+        v = torch.where(run, self.speed_cmd, torch.zeros_like(self.speed_cmd))
+        st = self._state
+        st.base_pos[:, 0] += v * DT
+        st.base_vel_h[:, 0] = v
+        st.foot_pos[:, :, 0] = st.base_pos[:, 0:1]
+        st.foot_force[:, :, 2] = torch.where(run, 0.0, 150.0)[:, None]
+        self.phase = torch.remainder(self.phase + self.freq * DT, 1.0)
+        term = torch.tensor([self.k >= self.fall_at.get(i, 10**9) for i in range(self.num_envs)])
+        self.k += 1
+        return None, torch.zeros(self.num_envs), term, {"terminated": term}
+
+
+class FakePolicy:
+    """Constant action `value`; records reset masks and observation widths."""
+
+    def __init__(self, value: float):
+        self.value = value
+        self.resets: list[torch.Tensor | None] = []
+        self.obs_dims: set[int] = set()
+
+    def reset(self, mask: torch.Tensor | None = None) -> None:
+        self.resets.append(None if mask is None else mask.clone())
+
+    def act(self, obs: torch.Tensor) -> torch.Tensor:
+        self.obs_dims.add(int(obs.shape[1]))
+        return torch.full((obs.shape[0], 10), self.value)
+
+
+def run_fake(strategies, cfg=CFG, fall_at=None, run_value=1.0):
+    env = FakeEnv(len(strategies), fall_at)
+    run, stand = FakePolicy(run_value), FakePolicy(0.0)
+    ctrl = DashController(
+        env, run, stand, PHASES, cfg, strategies=strategies, place_start=lambda e, x: e.place(x)
+    )
+    return ctrl.run(), env, run, stand
+
+
+def ev(out, name: str) -> torch.Tensor:
+    return out.times[:, EVENTS.index(name)]
+
+
+def test_every_stage_is_reached_and_timed() -> None:
+    out, env, run, stand = run_fake(list(STOP_STRATEGIES))
+    assert out.success.all() and env.auto_reset is False
+    t = out.times
+    assert torch.isfinite(t).all()
+    assert (t[:, 1:] >= t[:, :-1] - 1e-6).all()  # events in order
+    assert torch.allclose(ev(out, "accelerate"), torch.tensor(CFG.stand_s))
+    assert torch.allclose(ev(out, "run"), torch.tensor(CFG.stand_s + CFG.accel_s))
+    # independent race: ramp 0 -> 2 m/s over 10 steps from x = -0.5 to the line at 1 m
+    x, k = CFG.start_x, 0
+    while True:
+        v = CFG.speed * min(1.0, (k + 1) * DT / CFG.accel_s)
+        if x + v * DT >= CFG.distance:
+            expect = (k + (CFG.distance - x) / (v * DT)) * DT
+            break
+        x, k = x + v * DT, k + 1
+    assert torch.allclose(out.finish_time, torch.tensor(expect), atol=1e-4)
+    assert torch.allclose(out.avg_speed, CFG.distance / out.finish_time)
+    assert run.obs_dims == {40} and stand.obs_dims == {35}
+    # the running policy takes over at the start phase
+    first_run = next(r for r in env.log if r["run"].all())
+    assert torch.allclose(first_run["phase"], torch.tensor(PHASES.start_phase))
+    s = summarize(out)
+    assert (
+        s["trials"] == 3 and s["success"] == 1.0 and math.isclose(s["time_s"], expect, abs_tol=1e-4)
+    )
+    rows = out.rows()
+    assert rows[0]["fell_stage"] == "" and rows[0]["success"] is True
+
+
+def test_stop_strategies() -> None:
+    out, env, _, _ = run_fake(["immediate", "apex", "apex-neg"])
+    stop, switch = ev(out, "stop"), ev(out, "switch")
+    assert switch[0] == stop[0]  # immediate
+    assert switch[2] - stop[2] >= CFG.neg_min_s - 1e-6  # apex-neg waits at the negative command
+    k_sw = (switch / DT).round().long()
+    for i in (1, 2):  # a foot passed its apex during the step before the switch
+        p0 = env.log[k_sw[i] - 1]["phase"][i]
+        p1 = env.log[k_sw[i]]["phase"][i]
+        feet0 = torch.stack([p0, p0 + 0.5]) % 1
+        feet1 = torch.stack([p1, p1 + 0.5]) % 1
+        passed = ((0.8 - feet0) % 1) <= ((feet1 - feet0) % 1)
+        assert passed.any()
+    k_stop = (stop / DT).round().long()
+    cmds = torch.stack([r["cmd"] for r in env.log])
+    assert torch.allclose(cmds[k_stop[2] : k_sw[2], 2], torch.tensor(CFG.neg_speed))
+    assert (cmds[k_stop[1] : k_sw[1], 1] == 0).all()  # plain apex: stepping in place
+
+
+def test_fall_mid_run_is_a_failure_at_that_stage() -> None:
+    k_run = round((CFG.stand_s + CFG.accel_s) / DT) + 2
+    out, _, _, _ = run_fake(["apex-neg"] * 2, fall_at={1: k_run})
+    assert bool(out.success[0]) and not bool(out.success[1])
+    assert int(out.fell_stage[1]) == STAGES.index("run") and int(out.fell_stage[0]) == -1
+    row = out.rows()[1]
+    assert row["fell_stage"] == "run" and row["fail_reason"] == "fell"
+    assert math.isnan(row["time_s"])
+    s = summarize(out)
+    assert s["success"] == 0.5 and s["n_success"] == 1
+
+
+def test_lstm_reset_only_for_switching_worlds() -> None:
+    _, _, run, stand = run_fake(["immediate", "apex-neg", "immediate"])
+    assert run.resets[0] is None and stand.resets[0] is None  # start: fresh state everywhere
+    assert [m.tolist() for m in run.resets[1:]] == [[True, True, True]]  # start signal
+    assert [m.tolist() for m in stand.resets[1:]] == [[True, False, True], [False, True, False]]
+
+
+def test_timeout_when_the_line_is_never_reached() -> None:
+    cfg = DashConfig(**{**CFG.__dict__, "max_race_s": 0.5})
+    out, _, _, _ = run_fake(["apex"], cfg=cfg, run_value=0.0)  # a "runner" that stands
+    assert not bool(out.success[0]) and out.rows()[0]["fail_reason"] == "timeout"
+    assert summarize(out)["success"] is False and summarize(out)["time_s"] is None
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "match"),
+    [
+        ("speed", 6.0, r"speed=6.0 m/s: allowed range \(0, 5\]"),
+        ("speed", 0.0, "speed=0.0"),
+        ("stop", "sideways", "stop='sideways': allowed immediate, apex, apex-neg"),
+        ("neg_speed", 0.5, r"neg_speed=0.5: allowed range \[-1.0, 0.0\]"),
+    ],
+)
+def test_bad_config_is_rejected(field: str, value, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        DashConfig(**{field: value})
+    with pytest.raises(ValueError, match="stop strategy 'x'"):
+        DashController(FakeEnv(1), FakePolicy(1), FakePolicy(0), PHASES, CFG, strategies=["x"])
+
+
+def test_wilson_interval() -> None:
+    lo, hi = wilson(10, 20)
+    assert math.isclose(lo, 0.2993, abs_tol=1e-3) and math.isclose(hi, 0.7007, abs_tol=1e-3)
+    assert wilson(0, 25)[0] == 0.0 and math.isclose(wilson(0, 25)[1], 0.1332, abs_tol=1e-3)
+    assert wilson(25, 25)[1] == 1.0
+
+
+def synthetic_gait(offsets, steps=600, noise=0.0, seed=0):
+    """Left stance on [0, 0.6) (ratio 0.4), right half a cycle later; GRF = 400 sin bump over
+    stance (crossings at 0.05 left-loading, 0.55 right-loading); swing height a sin bump with
+    its apex at 0.8 of the foot's own phase."""
+    rng = np.random.default_rng(seed)
+    phase = np.remainder(np.arange(steps)[:, None] * 1.25 * DT + np.asarray(offsets)[None], 1.0)
+    fp = np.stack([phase, np.remainder(phase + 0.5, 1.0)], axis=-1)
+    grf = np.where(fp < 0.6, 400 * np.sin(np.pi * np.minimum(fp, 0.6) / 0.6), 0.0)
+    z = np.where(fp >= 0.6, 0.1 * np.sin(np.pi * (fp - 0.6) / 0.4), 0.0) + 0.05
+    grf = grf + noise * rng.standard_normal(grf.shape) * (grf > 0)
+    z = z + 0.1 * noise / 400 * rng.standard_normal(z.shape)
+    return phase, grf, z
+
+
+def test_phase_estimation_recovers_known_phases() -> None:
+    phase, grf, z = synthetic_gait([0.0, 0.013, 0.29, 0.71], noise=5.0)
+    valid = np.ones(phase.shape, dtype=bool)
+    valid[:40] = False  # settle
+    est = estimate_phases(phase, grf, z, valid, ratio=0.4)
+    assert est.swing_source == "contact" and min(est.n_swings) > 50
+    assert abs(est.start_phase - 0.05) < 0.01 and abs(est.crossing_right - 0.55) < 0.01
+    assert all(abs(a - 0.8) < 0.01 for a in est.apex_phase)
+    # feet that never unload: the clock's swing windows give the apex instead
+    est2 = estimate_phases(phase, grf + 100.0, z, valid, ratio=0.4)
+    assert est2.swing_source == "clock" and all(abs(a - 0.8) < 0.02 for a in est2.apex_phase)
+    assert abs(circular_median(np.array([0.97, 0.99, 0.01, 0.02, 0.04])) - 0.01) < 1e-9
+
+
+def test_phases_json_roundtrip(tmp_path) -> None:
+    ph = GaitPhases(start_phase=0.05, apex_phase=(0.8, 0.79), meta={"command": "x"})
+    ph.save(tmp_path / "phases.json")
+    back = GaitPhases.load(tmp_path / "phases.json")
+    assert back.start_phase == 0.05 and back.apex_phase == (0.8, 0.79) and back.meta == ph.meta
+    with pytest.raises(FileNotFoundError, match="cassie-dash phases"):
+        GaitPhases.load(tmp_path / "missing.json")
+    with pytest.raises(ValueError, match=r"each in \[0, 1\)"):
+        GaitPhases(start_phase=1.2, apex_phase=(0.8, 0.8))

@@ -1,0 +1,166 @@
+"""The dash layer on the real simulator (few worlds, few steps, 1 m track) and its commands."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from cassie_dash.cli import main
+from cassie_dash.dash.controller import DashConfig, DashController, place_at_start
+from cassie_dash.dash.phases import GaitPhases
+from cassie_dash.dash.poses import PoseConfig, collect_poses, save_poses
+from cassie_dash.dash.trials import make_dash_env
+from cassie_dash.learn.policy import Policy, PolicyNet
+from cassie_dash.tasks.stand import load_pose_library
+
+SHORT = [
+    "--distance", "1", "--stand-s", "0.1", "--accel-s", "0.1", "--max-race-s", "0.2",
+    "--decel-s", "0.1", "--settle-s", "0.0", "--hold-s", "0.1", "--threads", "1",
+]  # fmt: skip
+
+
+class ZeroPolicy:
+    """Holds the neutral pose; records observation widths."""
+
+    def __init__(self):
+        self.dims: set[int] = set()
+
+    def reset(self, mask=None) -> None:
+        pass
+
+    def act(self, obs: torch.Tensor) -> torch.Tensor:
+        self.dims.add(int(obs.shape[1]))
+        return torch.zeros(obs.shape[0], 10)
+
+
+@pytest.fixture(scope="module")
+def policies(tmp_path_factory) -> dict[str, str]:
+    torch.manual_seed(0)
+    root = tmp_path_factory.mktemp("dash")
+    run, stand = root / "run", root / "stand"
+    Policy(PolicyNet(40, 10, rnn_hidden_dim=16, hidden_dims=(16,))).save(run)
+    Policy(PolicyNet(35, 10, rnn_hidden_dim=16, hidden_dims=(16,))).save(stand)
+    GaitPhases(start_phase=0.05, apex_phase=(0.8, 0.8)).save(run / "phases.json")
+    return {"run": str(run), "stand": str(stand), "root": str(root)}
+
+
+def test_real_env_start_behind_the_line_and_observation_widths() -> None:
+    env = make_dash_env(2, nthread=1)
+    place_at_start(env, -0.5)
+    st = env._state
+    assert torch.allclose(st.base_pos[:, 0], torch.tensor(-0.5)) and (st.foot_pos[..., 0] < 0).all()
+    assert env.cfg.substeps == 50 and env.sim.physics_dt == pytest.approx(0.0005)
+    assert not env.cfg.noise.enabled and not env.cfg.randomization.enabled
+    run, stand = ZeroPolicy(), ZeroPolicy()
+    cfg = DashConfig(distance=1.0, stand_s=0.1, accel_s=0.1, max_race_s=0.2)
+    ph = GaitPhases(start_phase=0.05, apex_phase=(0.8, 0.8))
+    out = DashController(env, run, stand, ph, cfg).run()
+    assert run.dims == {40} and stand.dims == {35}
+    assert out.rows()[0]["fail_reason"] in ("timeout", "fell")
+    assert out.record is not None and out.record.x.shape[1] == 2
+
+
+def test_dash_command_writes_outputs_and_json(policies, tmp_path, capsys) -> None:
+    out = tmp_path / "dash"
+    argv = ["dash", "--run-policy", policies["run"], "--stand-policy", policies["stand"]]
+    assert main([*argv, *SHORT, "--trials", "2", "--out", str(out), "--json"]) == 0
+    res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert set(res) >= {"time_s", "avg_speed", "success", "trials"} and res["trials"] == 2
+    assert 0.0 <= res["success"] <= 1.0
+    rows = list(csv.DictReader((out / "trials.csv").open()))
+    assert len(rows) == 2
+    assert {"trial", "time_s", "avg_speed", "success", "t_accelerate", "fell_stage"} <= set(rows[0])
+    assert (out / "speed.png").stat().st_size > 1000 and (out / "summary.json").is_file()
+
+
+def test_stop_study_command(policies, tmp_path, capsys) -> None:
+    out = tmp_path / "study"
+    argv = ["dash", "--run-policy", policies["run"], "--stand-policy", policies["stand"]]
+    assert main([*argv, *SHORT, "--study-stop", "--trials", "1", "--out", str(out), "--json"]) == 0
+    res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert [r["stop"] for r in res["study"]] == ["immediate", "apex", "apex-neg"]
+    for r in res["study"]:
+        assert 0.0 <= r["ci_low"] <= r["rate"] <= r["ci_high"] <= 1.0
+    assert len(list(csv.DictReader((out / "stop_study.csv").open()))) == 3
+
+
+def test_bad_input_exits_2(policies, tmp_path, capsys) -> None:
+    with pytest.raises(SystemExit) as e:  # tyro reports the config's ValueError
+        main(["dash", "--speed", "7"])
+    assert e.value.code == 2
+    assert "speed=7.0 m/s: allowed range (0, 5]" in capsys.readouterr().err
+    missing = tmp_path / "no-stand"
+    argv = ["dash", "--run-policy", policies["run"], "--stand-policy", str(missing)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert f"stand policy: {missing / 'policy.pt'} missing" in err and "run policy" not in err
+    argv = ["dash", "--run-policy", policies["run"], "--stand-policy", policies["stand"]]
+    assert main([*argv, "--schedule", "no-such.json"]) == 2
+    assert "schedule 'no-such.json'" in capsys.readouterr().err
+    assert main([*argv, "--phases", str(tmp_path / "none.json")]) == 2
+    assert "cassie-dash phases" in capsys.readouterr().err
+
+
+def test_pose_library_roundtrip(tmp_path) -> None:
+    cfg = PoseConfig(commands=(0.0, -0.2), repeats=1, steps=12, settle_steps=2, every=5, nthread=1)
+    lib = collect_poses(ZeroPolicy(), cfg)
+    path = tmp_path / "poses.npz"
+    save_poses(lib, path)
+    back = load_pose_library(path)
+    k = back["qpos"].shape[0]
+    assert back["qpos"].shape == (k, 35) and back["qvel"].shape == (k, 32) and 2 <= k <= 4
+    cmds = np.unique(back["command"].numpy())
+    assert all(np.isclose(c, 0.0) or np.isclose(c, -0.2) for c in cmds)
+    assert path.stat().st_size < 1_000_000
+
+
+def test_phases_command_writes_json_and_figures(policies, tmp_path, monkeypatch, capsys) -> None:
+    from dataclasses import asdict
+
+    from cassie_dash.dash import phases as P
+
+    from .test_dash import synthetic_gait
+
+    phase, grf, z = synthetic_gait([0.0, 0.37])
+    valid = np.ones(phase.shape, dtype=bool)
+
+    def fake_measure(policy, cfg, progress=False):  # synthetic traces instead of a rollout
+        est = P.estimate_phases(phase, grf, z, valid, ratio=0.4)
+        meta = {"gait": {"speed": 0.0}, "config": asdict(cfg), "fell_worlds": 0}
+        return P.GaitPhases(**{**asdict(est), "meta": meta}), P.PhaseTraces(phase, grf, z, valid)
+
+    monkeypatch.setattr(P, "measure_phases", fake_measure)
+    out = tmp_path / "ph" / "phases.json"
+    assert main(["phases", "--policy", policies["run"], "--out", str(out), "--json"]) == 0
+    res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    back = GaitPhases.load(out)
+    assert abs(back.start_phase - 0.05) < 0.01 and res["start_phase"] == back.start_phase
+    assert back.meta["policy"]["sha256"] == P.policy_sha256(policies["run"])
+    assert "cassie-dash phases --policy" in back.meta["command"]
+    for name in ("phases_grf.png", "phases_height.png"):
+        assert (out.parent / name).stat().st_size > 1000
+
+
+def test_video_overlay_and_missing_ffmpeg(monkeypatch) -> None:
+    import builtins
+
+    from cassie_dash.dash import video
+
+    frame = np.zeros((48, 64, 3), dtype=np.uint8)
+    drawn = video._overlay(frame, ["time 1.00 s", "speed 2.00 m/s"], 10)
+    assert drawn.shape == frame.shape and drawn.any()
+    real_import = builtins.__import__
+
+    def no_imageio(name, *a, **k):
+        if name == "imageio_ffmpeg":
+            raise ImportError(name)
+        return real_import(name, *a, **k)
+
+    monkeypatch.setattr(video.shutil, "which", lambda _: None)
+    monkeypatch.setattr(builtins, "__import__", no_imageio)
+    with pytest.raises(RuntimeError, match="--video needs ffmpeg"):
+        video.ensure_ffmpeg()
