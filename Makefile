@@ -16,7 +16,7 @@ $(STAMP): pyproject.toml
 venv: $(STAMP)
 
 dash: $(STAMP)
-	MUJOCO_GL=egl $(BIN)/cassie-dash dash --out runs/dash
+	MUJOCO_GL=egl $(BIN)/cassie-dash dash --best-speed --out runs/dash
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -x --durations=10

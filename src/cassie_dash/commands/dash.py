@@ -6,11 +6,12 @@ prints one `error: ...` line on stderr and exits 2.
 
 from __future__ import annotations
 
+import json
 import os
 import shlex
 import sys
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -189,6 +190,26 @@ class DashArgs:
     """Seed of the start perturbations (and of randomization with --dr)."""
     threads: int = 2
     """Simulator threads."""
+    best_speed: bool = False
+    """Run at the highest speed the running policy holds per its meta.json evaluation (no
+    falls, |error| <= 0.2 m/s), instead of --speed."""
+
+
+def best_speed(policy_dir: str, max_error: float = 0.2) -> float:
+    """Highest evaluated command without falls and within `max_error` (meta.json eval)."""
+    meta_path = Path(policy_dir) / "meta.json"
+    if not meta_path.exists():
+        raise FileNotFoundError(f"{meta_path} not found (needed by --best-speed)")
+    rows = json.loads(meta_path.read_text()).get("eval", {}).get("speeds", [])
+    held = [
+        r["command"]
+        for r in rows
+        if r["command"] > 0 and r.get("fell_fraction") == 0.0
+        and r.get("error") is not None and r["error"] <= max_error
+    ]  # fmt: skip
+    if not held:
+        raise ValueError(f"{meta_path}: the policy holds no speed > 0 within {max_error} m/s")
+    return float(max(held))
 
 
 @command("dash")
@@ -201,6 +222,9 @@ def _dash(args: DashArgs) -> int:
     from cassie_dash.gait.schedule import resolve
 
     cfg = args.dash
+    if args.best_speed:
+        cfg = replace(cfg, speed=best_speed(args.run_policy))
+        print(f"best speed held by {args.run_policy}: {cfg.speed} m/s")
     resolve(cfg.schedule)  # a bad schedule fails before any simulation
     n = args.trials if args.trials is not None else (25 if args.study_stop else 1)
     if not 1 <= n <= 10_000:
