@@ -173,3 +173,22 @@ def test_gymnasium_env_passes_check_env() -> None:
         check_env(env.unwrapped)
     obs, _ = env.reset(seed=0)
     assert obs.shape == (40,)
+
+
+def test_curriculum_promotes_on_good_top_speed_episodes_only() -> None:
+    env = RunTask(RunTaskConfig(num_envs=8, nthread=1, curriculum=True, curriculum_start=1.5))
+    ids = torch.arange(8)
+    env.speed_cmd[:] = 1.4
+    env.episode_length_buf[:] = env.max_episode_length
+    env.ep_speed_err[:] = 5.0 * env.max_episode_length  # bad tracking: no promotion
+    for _ in range(20):
+        env._log_episode_end(ids, {})
+    assert env.speed_max == 1.5
+    env.ep_speed_err[:] = 0.1 * env.max_episode_length  # good tracking near the top
+    for _ in range(20):
+        env._log_episode_end(ids, {})
+    assert env.speed_max == 1.75
+    state = env.task_state()
+    env2 = RunTask(RunTaskConfig(num_envs=1, nthread=1))
+    env2.load_task_state(state)
+    assert env2.speed_max == 1.75

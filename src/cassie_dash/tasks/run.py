@@ -259,8 +259,11 @@ class RunTask(CassieEnv):
         if bool(top.any()):
             good = ((err[top] < c.curriculum_error) & full[top]).float()
             # running score over recent top-speed episodes, so one lucky batch cannot promote
-            for g in good.tolist():
-                self.curriculum_score = 0.95 * self.curriculum_score + 0.05 * g
+            k = good.numel()
+            decay = 0.95 ** torch.arange(k - 1, -1, -1, dtype=torch.float32)
+            self.curriculum_score = float(
+                0.95**k * self.curriculum_score + 0.05 * (decay * good).sum()
+            )
             if self.curriculum_score > 0.8 and self.speed_max < c.speed_range[1]:
                 self.speed_max = min(self.speed_max + c.curriculum_step, c.speed_range[1])
                 self.curriculum_score = 0.0
