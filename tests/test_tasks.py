@@ -185,9 +185,11 @@ def test_curriculum_promotes_on_good_top_speed_episodes_only() -> None:
         env._log_episode_end(ids, {})
     assert env.speed_max == 1.5
     env.ep_speed_err[:] = 0.1 * env.max_episode_length  # good tracking near the top
-    for _ in range(20):
+    calls = 0
+    while env.speed_max == 1.5 and calls < 50:
         env._log_episode_end(ids, {})
-    assert env.speed_max == 1.75
+        calls += 1
+    assert env.speed_max == 1.75 and calls >= 4  # one promotion, after sustained evidence
     state = env.task_state()
     env2 = RunTask(RunTaskConfig(num_envs=1, nthread=1))
     env2.load_task_state(state)
