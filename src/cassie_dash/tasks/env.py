@@ -23,9 +23,12 @@ from cassie_dash.model.mjcf import ModelConfig
 from cassie_dash.sim.backend import SimBackend, SimState
 from cassie_dash.sim.randomize import RandomizationConfig, sample_params
 from cassie_dash.tasks.manager import RewardManager, TermWeight
-from cassie_dash.tasks.state import SensorIndex, TaskState, build_state
+from cassie_dash.tasks.state import SensorIndex, TaskState, build_state, yaw_quat
 from cassie_dash.tasks.terms import observations as obs_terms
 from cassie_dash.tasks.terms import terminations as term
+
+HIP_QPOS_IDX = (7, 8, 9, 21, 22, 23)
+"""qpos of hip roll, yaw, pitch of both legs."""
 
 
 @dataclass(frozen=True)
@@ -232,6 +235,18 @@ class CassieEnv:
         return self._obs
 
     # --- internals -------------------------------------------------------------------------
+    def _perturbed_nominal(
+        self, n: int, joint_noise: float = 0.05, yaw_noise: float = 0.1
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(qpos, qvel, yaw) of `n` nominal stands with uniform noise on the hip joints (they are
+        outside the closed loops, so the loops stay closed) and on the heading."""
+        qpos = self.nominal_qpos.expand(n, -1).clone()
+        hips = list(HIP_QPOS_IDX)
+        qpos[:, hips] += joint_noise * (2 * torch.rand((n, len(hips)), generator=self.gen) - 1)
+        yaw = yaw_noise * (2 * torch.rand(n, generator=self.gen) - 1)
+        qpos[:, 3:7] = yaw_quat(yaw)
+        return qpos, torch.zeros(n, self.sim.model.nv), yaw
+
     def _track(self, st: TaskState, log: dict) -> None:
         """Per-step metrics (subclasses extend)."""
 

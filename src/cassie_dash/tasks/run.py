@@ -19,7 +19,6 @@ from cassie_dash.gait.schedule import FREQ_RANGE, RATIO_RANGE, GaitSchedule, Han
 from cassie_dash.model.constants import FOOT_BODIES, NOMINAL_QPOS
 from cassie_dash.tasks.env import CassieEnv, EnvConfig
 from cassie_dash.tasks.manager import TermWeight
-from cassie_dash.tasks.state import yaw_quat
 from cassie_dash.tasks.terms import rewards as R
 
 
@@ -174,13 +173,7 @@ class RunTask(CassieEnv):
 
     def _start_state(self, ids: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         n = int(ids.numel())
-        qpos = self.nominal_qpos.expand(n, -1).clone()
-        qvel = torch.zeros(n, self.sim.model.nv)
-        # hip roll/yaw/pitch are outside the closed loops: perturbing them keeps loops closed
-        for j in (7, 8, 9, 21, 22, 23):
-            qpos[:, j] += 0.05 * (2 * torch.rand(n, generator=self.gen) - 1)
-        yaw = 0.1 * (2 * torch.rand(n, generator=self.gen) - 1)
-        qpos[:, 3:7] = yaw_quat(yaw)
+        qpos, qvel, yaw = self._perturbed_nominal(n)
         # some worlds start already moving forward at a fraction of their command
         moving = torch.rand(n, generator=self.gen) < self.cfg.init_speed_prob
         v0 = self.speed_cmd[ids] * torch.rand(n, generator=self.gen) * moving

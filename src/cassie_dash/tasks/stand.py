@@ -19,7 +19,6 @@ import torch
 from cassie_dash.tasks.env import CassieEnv, EnvConfig
 from cassie_dash.tasks.manager import TermWeight
 from cassie_dash.tasks.run import nominal_foot_quat
-from cassie_dash.tasks.state import yaw_quat
 from cassie_dash.tasks.terms import rewards as R
 
 
@@ -107,11 +106,7 @@ class StandTask(CassieEnv):
 
     def _start_state(self, ids: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         n = int(ids.numel())
-        qpos = self.nominal_qpos.expand(n, -1).clone()
-        qvel = torch.zeros(n, self.sim.model.nv)
-        for j in (7, 8, 9, 21, 22, 23):
-            qpos[:, j] += 0.05 * (2 * torch.rand(n, generator=self.gen) - 1)
-        qpos[:, 3:7] = yaw_quat(0.1 * (2 * torch.rand(n, generator=self.gen) - 1))
+        qpos, qvel, _ = self._perturbed_nominal(n)
         if self.library is not None:
             use = torch.rand(n, generator=self.gen) < self.cfg.library_prob
             k = torch.randint(0, self.library["qpos"].shape[0], (n,), generator=self.gen)
