@@ -197,7 +197,7 @@ class CassieEnv:
         st = self._make_state(sim_state)
         self.prev_base_vel = sim_state.sensors["pelvis-linvel"].clone()
         reward, log = self.manager.compute(st)
-        fell = self.terminated(st)
+        fell = self.terminated(st, log)
         reward = torch.where(st.diverged, torch.zeros_like(reward), reward)
         self.episode_length_buf += 1
         self.ep_return += reward
@@ -220,12 +220,25 @@ class CassieEnv:
         extras = {"time_outs": time_out, "log": log, "terminated": fell}
         return self._obs, reward, dones, extras
 
-    def terminated(self, st: TaskState) -> torch.Tensor:
+    def termination_terms(self, st: TaskState) -> dict[str, torch.Tensor]:
+        """Each fall condition separately, (N,) bool (logged per cause)."""
         c = self.cfg
-        fell = term.too_low(st, c.min_height) | term.tilted(st, c.max_tilt_deg)
+        terms = {
+            "too_low": term.too_low(st, c.min_height),
+            "tilted": term.tilted(st, c.max_tilt_deg),
+            "nonfinite": term.nonfinite(st),
+        }
         if c.terminate_on_nonfoot_contact:
-            fell |= term.nonfoot_contact(st)
-        return fell | term.nonfinite(st)
+            terms["nonfoot_contact"] = term.nonfoot_contact(st)
+        return terms
+
+    def terminated(self, st: TaskState, log: dict | None = None) -> torch.Tensor:
+        """Any fall condition; with `log`, the per-step rate of each cause is logged."""
+        terms = self.termination_terms(st)
+        if log is not None:
+            for name, hit in terms.items():
+                log[f"/termination/{name}"] = hit.float().mean()
+        return torch.stack(list(terms.values())).any(0)
 
     def reset(self) -> TensorDict:
         """Reset every world; returns the observations."""
