@@ -20,6 +20,7 @@ def campaign_ppo() -> PPOConfig:
     """PPO settings of the running campaign (see docs/TRAINING.md for why)."""
     return PPOConfig(
         init_std=0.25,
+        std_range=(0.15, 1.0),  # learned std collapsed to 0.08 while still standing (run 1b)
         desired_kl=0.02,
         gamma=0.98,
         critic_rnn_hidden_dim=0,  # privileged MLP critic: ~10 % cheaper update, same inputs
