@@ -114,25 +114,30 @@ class CassieEnv:
         self.gen = torch.Generator().manual_seed(cfg.seed)
         self.auto_reset = True
         n = self.num_envs
-        self.idx = SensorIndex.default()
-        self.neutral = torch.tensor(NEUTRAL, dtype=torch.float32)
-        self.nominal_qpos = torch.tensor(NOMINAL_QPOS, dtype=torch.float32)
-        self.episode_length_buf = torch.zeros(n, dtype=torch.long)
-        self.action = torch.zeros(n, 10)
-        self.last_action = torch.zeros(n, 10)
-        self.prev_base_vel = torch.zeros(n, 3)
-        self.encoder_offset = torch.zeros(n, 10)
-        self.heading = torch.zeros(n)
-        self.ep_return = torch.zeros(n)
+        self.idx = SensorIndex.default(self.device)
+        dev = self.device
+        self.neutral = torch.tensor(NEUTRAL, dtype=torch.float32, device=dev)
+        self.nominal_qpos = torch.tensor(NOMINAL_QPOS, dtype=torch.float32, device=dev)
+        self.episode_length_buf = torch.zeros(n, dtype=torch.long, device=dev)
+        self.action = torch.zeros(n, 10, device=dev)
+        self.last_action = torch.zeros(n, 10, device=dev)
+        self.prev_base_vel = torch.zeros(n, 3, device=dev)
+        self.encoder_offset = torch.zeros(n, 10, device=dev)
+        self.heading = torch.zeros(n, device=dev)
+        self.ep_return = torch.zeros(n, device=dev)
         self.manager = RewardManager(self.reward_terms(), self.reward_weights())
         self._nbody, self._nv = sim_sizes(sim)
         self.params = sample_params(
             RandomizationConfig(enabled=False), n, self._nbody, self._nv, self.gen
-        )
+        )  # kept on the CPU generator's device; moved with `.to` where the device needs them
         self._init_task_buffers()
-        self._reset(torch.arange(n))
+        self._reset(torch.arange(n, device=dev))
         self._state = self._make_state(self.sim.read())
         self._obs = self._observe(self._state)
+
+    def _rand(self, *shape: int) -> torch.Tensor:
+        """U[0, 1) from the task's seeded CPU generator, on the task's device."""
+        return torch.rand(shape, generator=self.gen).to(self.device)
 
     # --- hooks for tasks ------------------------------------------------------------------
     def reward_terms(self) -> dict:
@@ -160,12 +165,12 @@ class CassieEnv:
     def _gait(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
         """(phase, ratio, freq, speed command, swing (N, 2)) of every world."""
         n = self.num_envs
-        z = torch.zeros(n)
-        return z, z, z, z, torch.zeros(n, 2)
+        z = torch.zeros(n, device=self.device)
+        return z, z, z, z, torch.zeros(n, 2, device=self.device)
 
     def _task_obs(self) -> torch.Tensor:
         """(N, task_obs_dim) appended to the actor's robot state."""
-        return torch.zeros(self.num_envs, 0)
+        return torch.zeros(self.num_envs, 0, device=self.device)
 
     def _log_episode_end(self, ids: torch.Tensor, log: dict) -> None:
         """Add per-episode metrics for worlds `ids` that just finished."""
@@ -184,7 +189,7 @@ class CassieEnv:
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         # 1. clip; targets = neutral + action
-        a = torch.nan_to_num(actions.detach().to(torch.float32), nan=0.0)
+        a = torch.nan_to_num(actions.detach().to(self.device, torch.float32), nan=0.0)
         a = a.clamp(-self.cfg.action_clip, self.cfg.action_clip)
         self.last_action = self.action
         self.action = a
@@ -242,7 +247,7 @@ class CassieEnv:
 
     def reset(self) -> TensorDict:
         """Reset every world; returns the observations."""
-        self._reset(torch.arange(self.num_envs))
+        self._reset(torch.arange(self.num_envs, device=self.device))
         self._state = self._make_state(self.sim.read())
         self._obs = self._observe(self._state)
         return self._obs
@@ -255,10 +260,10 @@ class CassieEnv:
         outside the closed loops, so the loops stay closed) and on the heading."""
         qpos = self.nominal_qpos.expand(n, -1).clone()
         hips = list(HIP_QPOS_IDX)
-        qpos[:, hips] += joint_noise * (2 * torch.rand((n, len(hips)), generator=self.gen) - 1)
-        yaw = yaw_noise * (2 * torch.rand(n, generator=self.gen) - 1)
+        qpos[:, hips] += joint_noise * (2 * self._rand(n, len(hips)) - 1)
+        yaw = yaw_noise * (2 * self._rand(n) - 1)
         qpos[:, 3:7] = yaw_quat(yaw)
-        return qpos, torch.zeros(n, self.sim.model.nv), yaw
+        return qpos, torch.zeros(n, self.sim.model.nv, device=self.device), yaw
 
     def _track(self, st: TaskState, log: dict) -> None:
         """Per-step metrics (subclasses extend)."""
@@ -269,15 +274,16 @@ class CassieEnv:
             return
         rc = self.cfg.randomization
         new = sample_params(rc, n, self._nbody, self._nv, self.gen)
+        cpu_ids = ids.cpu()
         for k, v in new.items():
             if k in self.params:  # optional knobs (e.g. delay) are not in the critic summary
-                self.params[k][ids] = v
+                self.params[k][cpu_ids] = v
         self.sim.randomize(ids, new)
         self._reset_task(ids)  # commands first: a start state may depend on them
         qpos, qvel = self._start_state(ids)
         self.sim.reset(ids, qpos, qvel, self.neutral.expand(n, 10))
         off = rc.encoder_offset if rc.enabled else 0.0
-        self.encoder_offset[ids] = off * (2 * torch.rand((n, 10), generator=self.gen) - 1)
+        self.encoder_offset[ids] = off * (2 * self._rand(n, 10) - 1)
         self.episode_length_buf[ids] = 0
         self.action[ids] = 0.0
         self.last_action[ids] = 0.0
@@ -306,7 +312,7 @@ class CassieEnv:
         noise = None
         if nc.enabled:
             scales = (nc.orientation, nc.gyro, nc.motor_pos, nc.motor_vel)
-            noise = obs_terms.noise_sample(self.num_envs, scales, self.gen)
+            noise = obs_terms.noise_sample(self.num_envs, scales, self.gen).to(self.device)
         clean = obs_terms.robot_state(st)
         actor_robot = obs_terms.robot_state(st, noise, self.encoder_offset)
         task = self._task_obs()
@@ -318,7 +324,7 @@ class CassieEnv:
 
     def _param_obs(self) -> torch.Tensor:
         """(N, 4) privileged randomization summary: friction, pelvis mass, mean kp, efficiency."""
-        p = self.params
+        p = {k: v.to(self.device) for k, v in self.params.items()}
         return torch.stack(
             [
                 p["friction_scale"],

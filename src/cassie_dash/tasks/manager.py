@@ -50,6 +50,8 @@ class RewardManager:
     def compute(self, st: TaskState) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """(N,) reward in [0, 1] and a log of each term's mean weighted kernel and raw cost."""
         costs = torch.stack([fn(st) for fn in self.fns], dim=-1)  # (N, T)
+        if self.scales.device != costs.device:
+            self.scales, self.weights = self.scales.to(costs.device), self.weights.to(costs.device)
         kernels = torch.exp(-self.scales * costs)
         bad = ~torch.isfinite(kernels)
         if bad.any():

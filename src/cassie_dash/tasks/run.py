@@ -133,15 +133,15 @@ class RunTask(CassieEnv):
 
     # --- buffers and commands ----------------------------------------------------------------
     def _init_task_buffers(self) -> None:
-        n = self.num_envs
-        self.phase = torch.zeros(n)
-        self.ratio = torch.zeros(n)
-        self.freq = torch.zeros(n)
-        self.speed_cmd = torch.zeros(n)
-        self.swing = torch.zeros(n, 2)
-        self.ep_speed_err = torch.zeros(n)
-        self.ep_speed = torch.zeros(n)
-        self.foot_ref = nominal_foot_quat(self.sim.model)
+        n, dev = self.num_envs, self.device
+        self.phase = torch.zeros(n, device=dev)
+        self.ratio = torch.zeros(n, device=dev)
+        self.freq = torch.zeros(n, device=dev)
+        self.speed_cmd = torch.zeros(n, device=dev)
+        self.swing = torch.zeros(n, 2, device=dev)
+        self.ep_speed_err = torch.zeros(n, device=dev)
+        self.ep_speed = torch.zeros(n, device=dev)
+        self.foot_ref = nominal_foot_quat(self.sim.model).to(dev)
         self.curriculum_score = 0.0
 
     def set_commands(self, speed: torch.Tensor, ratio: torch.Tensor, freq: torch.Tensor) -> None:
@@ -164,9 +164,9 @@ class RunTask(CassieEnv):
         c = self.cfg
         n = int(ids.numel())
         lo = c.speed_range[0]
-        speed = lo + (self.speed_max - lo) * torch.rand(n, generator=self.gen)
+        speed = lo + (self.speed_max - lo) * self._rand(n)
         r0, f0 = self.schedule(speed)
-        u = 2 * torch.rand((n, 2), generator=self.gen) - 1
+        u = 2 * self._rand(n, 2) - 1
         self.speed_cmd[ids] = speed
         self.ratio[ids] = (r0 + c.ratio_offset * u[:, 0]).clamp(*c.ratio_range)
         self.freq[ids] = (f0 + c.freq_offset * u[:, 1]).clamp(*c.freq_range)
@@ -175,15 +175,15 @@ class RunTask(CassieEnv):
         n = int(ids.numel())
         qpos, qvel, yaw = self._perturbed_nominal(n)
         # some worlds start already moving forward at a fraction of their command
-        moving = torch.rand(n, generator=self.gen) < self.cfg.init_speed_prob
-        v0 = self.speed_cmd[ids] * torch.rand(n, generator=self.gen) * moving
+        moving = self._rand(n) < self.cfg.init_speed_prob
+        v0 = self.speed_cmd[ids] * self._rand(n) * moving
         qvel[:, 0] = v0 * torch.cos(yaw)
         qvel[:, 1] = v0 * torch.sin(yaw)
         return qpos, qvel
 
     def _reset_task(self, ids: torch.Tensor) -> None:
         self._sample(ids)
-        self.phase[ids] = torch.rand(int(ids.numel()), generator=self.gen)
+        self.phase[ids] = self._rand(int(ids.numel()))
         self.ep_speed_err[ids] = 0.0
         self.ep_speed[ids] = 0.0
         self._update_swing()
@@ -199,7 +199,7 @@ class RunTask(CassieEnv):
     def _resample(self) -> None:
         if self.fixed_commands is not None:
             return
-        due = torch.rand(self.num_envs, generator=self.gen) < self.cfg.resample_prob
+        due = self._rand(self.num_envs) < self.cfg.resample_prob
         if bool(due.any()):
             self._sample(due.nonzero().squeeze(-1))
 
@@ -253,7 +253,7 @@ class RunTask(CassieEnv):
             good = ((err[top] < c.curriculum_error) & full[top]).float()
             # running score over recent top-speed episodes, so one lucky batch cannot promote
             k = good.numel()
-            decay = 0.95 ** torch.arange(k - 1, -1, -1, dtype=torch.float32)
+            decay = 0.95 ** torch.arange(k - 1, -1, -1, dtype=torch.float32, device=good.device)
             self.curriculum_score = float(
                 0.95**k * self.curriculum_score + 0.05 * (decay * good).sum()
             )

@@ -102,14 +102,16 @@ class StandTask(CassieEnv):
         return self.cfg.weights
 
     def _init_task_buffers(self) -> None:
-        self.foot_ref = nominal_foot_quat(self.sim.model)
+        self.foot_ref = nominal_foot_quat(self.sim.model).to(self.device)
+        if self.library is not None:
+            self.library = {k: v.to(self.device) for k, v in self.library.items()}
 
     def _start_state(self, ids: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         n = int(ids.numel())
         qpos, qvel, _ = self._perturbed_nominal(n)
         if self.library is not None:
-            use = torch.rand(n, generator=self.gen) < self.cfg.library_prob
-            k = torch.randint(0, self.library["qpos"].shape[0], (n,), generator=self.gen)
+            use = self._rand(n) < self.cfg.library_prob
+            k = (self._rand(n) * self.library["qpos"].shape[0]).long()
             lib_q = self.library["qpos"][k].clone()
             lib_q[:, 0:2] = 0.0  # start at the origin; the heading frame follows yaw
             qpos = torch.where(use[:, None], lib_q, qpos)

@@ -73,7 +73,7 @@ def yaw_quat(yaw: torch.Tensor) -> torch.Tensor:
 
 
 def quat_conj(q: torch.Tensor) -> torch.Tensor:
-    return q * torch.tensor((1.0, -1.0, -1.0, -1.0), dtype=q.dtype)
+    return q * torch.tensor((1.0, -1.0, -1.0, -1.0), dtype=q.dtype, device=q.device)
 
 
 def rotate_inv(q: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
@@ -105,8 +105,8 @@ class SensorIndex:
     passive_qvel: torch.Tensor
 
     @classmethod
-    def default(cls) -> SensorIndex:
-        t = lambda x: torch.tensor(x, dtype=torch.long)  # noqa: E731
+    def default(cls, device: torch.device | str = "cpu") -> SensorIndex:
+        t = lambda x: torch.tensor(x, dtype=torch.long, device=device)  # noqa: E731
         return cls(t(MOTOR_QPOS_IDX), t(MOTOR_QVEL_IDX), t(PASSIVE_QPOS_IDX), t(PASSIVE_QVEL_IDX))
 
 

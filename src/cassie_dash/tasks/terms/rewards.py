@@ -59,7 +59,7 @@ def action_change(st: TaskState) -> torch.Tensor:
 
 def torque(st: TaskState) -> torch.Tensor:
     """mean |tau| / tau_limit."""
-    return (st.torque.abs() / _TAU_LIMIT).mean(-1)
+    return (st.torque.abs() / _TAU_LIMIT.to(st.torque.device)).mean(-1)
 
 
 def swing_height(st: TaskState, foot: int, target: torch.Tensor) -> torch.Tensor:
