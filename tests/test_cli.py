@@ -53,3 +53,30 @@ def test_bench_functions_run_on_tiny_sizes() -> None:
     assert rows[0]["ratio"] > 0
     row = bench_env(n=4, threads=1, steps=5, repeats=1)
     assert row["ratio"] > 0
+
+
+def test_eval_stand_json(tmp_path, capsys) -> None:
+    import numpy as np
+
+    from cassie_dash.model.constants import NOMINAL_QPOS
+
+    torch.manual_seed(0)
+    pol = tmp_path / "stand"
+    Policy(PolicyNet(35, 10, rnn_hidden_dim=8, hidden_dims=(8,))).save(pol)
+    k = 6
+    lib = tmp_path / "poses.npz"
+    np.savez(
+        lib,
+        qpos=np.tile(NOMINAL_QPOS, (k, 1)),
+        qvel=np.zeros((k, 32)),
+        phase=np.linspace(0, 1, k, endpoint=False),
+    )
+    from cassie_dash.dash.phases import GaitPhases
+
+    phases = tmp_path / "phases.json"
+    GaitPhases(start_phase=0.1, apex_phase=(0.5, 0.0)).save(phases)
+    argv = ["eval", "stand", "--policy", str(pol), "--library", str(lib), "--phases", str(phases)]
+    assert main([*argv, "--trials", "2", "--nominal-seconds", "1", "--json"]) == 0
+    res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert res["trials"] == 2
+    assert 0.0 <= res["success_apex"] <= 1.0 and 0.0 <= res["success_random"] <= 1.0

@@ -89,7 +89,7 @@ class EvalStandArgs:
     library: str = "policies/poses.npz"
     """Pose library of the running policy's states."""
     phases: str = "policies/run/phases.json"
-    """Start/apex phases of the running policy (for the apex-phase starts)."""
+    """Start/apex phases of the running policy (`cassie-dash phases`), for the apex starts."""
     trials: int = 50
     """Trials per start kind."""
     nominal_seconds: float = 30.0
@@ -105,12 +105,12 @@ class EvalStandArgs:
 @command("eval stand")
 def eval_stand_cmd(argv: list[str], prog: str) -> int:
     args = tyro.cli(EvalStandArgs, args=argv, prog=prog)
-    import json
     from pathlib import Path
 
     import torch
 
     from cassie_dash.analysis.stand_eval import StandCriteria, run_stand_trials, select_starts
+    from cassie_dash.dash.phases import GaitPhases
     from cassie_dash.learn.policy import Policy
     from cassie_dash.model.constants import NOMINAL_QPOS
     from cassie_dash.tasks.stand import load_pose_library
@@ -126,7 +126,9 @@ def eval_stand_cmd(argv: list[str], prog: str) -> int:
     lib = load_pose_library(args.library)
     apex = None
     if Path(args.phases).exists():
-        apex = tuple(json.loads(Path(args.phases).read_text())["apex_phases"])
+        # apex phases are per foot in the foot's own clock; the library stores the left clock
+        ph = GaitPhases.load(args.phases)
+        apex = (ph.apex_phase[0], (ph.apex_phase[1] - 0.5) % 1.0)
     g = torch.Generator().manual_seed(args.seed)
     apex_idx, rand_idx = select_starts(lib, apex, args.trials, g)
     idx = torch.cat([apex_idx, rand_idx])
