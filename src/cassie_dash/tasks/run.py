@@ -15,7 +15,13 @@ import mujoco
 import torch
 
 from cassie_dash.gait import clock
-from cassie_dash.gait.schedule import FREQ_RANGE, RATIO_RANGE, GaitSchedule, HandTuned
+from cassie_dash.gait.schedule import (
+    FREQ_RANGE,
+    RATIO_RANGE,
+    GaitSchedule,
+    HandTuned,
+    swing_height,
+)
 from cassie_dash.model.constants import FOOT_BODIES, NOMINAL_QPOS
 from cassie_dash.tasks.env import CassieEnv, EnvConfig
 from cassie_dash.tasks.manager import TermWeight
@@ -24,7 +30,8 @@ from cassie_dash.tasks.terms import rewards as R
 
 def default_run_weights() -> dict[str, TermWeight]:
     """The clock reward of PRIOR_ART §3 with speed tracking strengthened (docs/TRAINING.md,
-    run 1b): with the original weights the policy learns to step in place at every command."""
+    run 1b: with the original weights the policy learns to stand at every command) and the
+    linear variant's swing-foot height term (run 1d: it makes stepping pay)."""
     return {
         "forward_speed": TermWeight(0.45, 1.0),
         "lateral_speed": TermWeight(0.05, 2.0),
@@ -37,6 +44,8 @@ def default_run_weights() -> dict[str, TermWeight]:
         "action_change": TermWeight(0.05, 8.0),
         "torque": TermWeight(0.05, 1.0),
         "foot_orientation": TermWeight(0.0, 10.0),
+        "swing_height_left": TermWeight(0.075, 200.0),
+        "swing_height_right": TermWeight(0.075, 200.0),
     }
 
 
@@ -126,6 +135,8 @@ class RunTask(CassieEnv):
             "action_change": R.action_change,
             "torque": R.torque,
             "foot_orientation": lambda s: R.foot_orientation(s, self.foot_ref),
+            "swing_height_left": lambda s: R.swing_height(s, 0, swing_height(s.speed_cmd)),
+            "swing_height_right": lambda s: R.swing_height(s, 1, swing_height(s.speed_cmd)),
         }
 
     def reward_weights(self) -> dict[str, TermWeight]:
