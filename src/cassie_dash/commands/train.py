@@ -20,6 +20,8 @@ def campaign_ppo() -> PPOConfig:
     """PPO settings of the running campaign (see docs/TRAINING.md for why)."""
     return PPOConfig(
         init_std=0.25,
+        schedule="fixed",  # adaptive KL 0.02 kept the lr at its 1e-5 floor much of the time
+        learning_rate=1e-4,
         std_range=(0.15, 1.0),  # learned std collapsed to 0.08 while still standing (run 1b)
         desired_kl=0.02,
         gamma=0.98,

@@ -354,7 +354,11 @@ class Runner:
             alg.optimizer.load_state_dict(data["optimizer_state_dict"])
         except (RuntimeError, KeyError, ValueError) as e:
             raise ValueError(f"checkpoint {path} does not match this model/config: {e}") from e
-        alg.learning_rate = float(data.get("learning_rate", alg.optimizer.param_groups[0]["lr"]))
+        # the adaptive schedule continues from its state; a fixed one uses the configured rate
+        if self.ppo_cfg.schedule == "adaptive":
+            alg.learning_rate = float(data.get("learning_rate", alg.learning_rate))
+        else:
+            alg.learning_rate = float(self.ppo_cfg.learning_rate)
         for group in alg.optimizer.param_groups:
             group["lr"] = alg.learning_rate
         self.iteration = int(data["iteration"])
