@@ -21,10 +21,10 @@ def campaign_ppo() -> PPOConfig:
     return PPOConfig(
         init_std=0.25,
         schedule="fixed",  # adaptive KL 0.02 kept the lr at its 1e-5 floor much of the time
-        learning_rate=1e-4,
+        learning_rate=2e-4,
         std_range=(0.15, 1.0),  # learned std collapsed to 0.08 while still standing (run 1b)
         desired_kl=0.02,
-        gamma=0.98,
+        gamma=0.95,  # the lab's horizon (0.5 s at 40 Hz): a fall far ahead weighs less
         critic_rnn_hidden_dim=0,  # privileged MLP critic: ~10 % cheaper update, same inputs
         mirror_coef=0.5,
         save_interval=25,
