@@ -31,9 +31,10 @@ timeout 120 $PY -m cassie_dash.sim.warp --worlds "$ENVS" --steps 10 --device "$D
 LEFT=$((LIMIT - SECONDS - 60))
 if [ "$LEFT" -gt 30 ]; then
   rm -rf /tmp/run
-  ARGS=(--envs "$ENVS" --seconds "$LEFT" --out /tmp/run --device "$DEVICE")
+  ARGS=(train run --envs "$ENVS" --max-seconds "$LEFT" --out /tmp/run --overwrite
+        --backend warp --device "$DEVICE" --no-progress --samples 1000000000000)
   [ -f "$RESUME" ] && ARGS+=(--resume "$RESUME")
-  timeout $((LEFT + 50)) $PY tools/gpu_train.py "${ARGS[@]}" 2>&1 | grep -v '^Module ' \
+  timeout $((LEFT + 50)) $PY -m cassie_dash.cli "${ARGS[@]}" 2>&1 | grep -v '^Module ' \
     > "$OUT/train.log"
   tail -2 "$OUT/train.log"
   cp -L /tmp/run/latest.pt "$OUT/checkpoint.pt" && cp /tmp/run/metrics.csv "$OUT/"

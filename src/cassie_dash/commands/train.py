@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import sys
+import threading
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Literal
 
 import tyro
 
@@ -54,6 +56,14 @@ class TrainRunArgs:
     """Simulator threads and torch threads."""
     overwrite: bool = False
     """Allow a fresh run into an existing run folder."""
+    backend: Literal["cpu", "warp"] = "cpu"
+    """Simulator: `cpu` (mujoco.batch threads) or `warp` (MuJoCo Warp, `pip install -e .[gpu]`)."""
+    device: str = "cpu"
+    """Torch device of the learner, and of the Warp simulator (e.g. cuda:0)."""
+    max_seconds: float | None = None
+    """Wall-clock budget [s]: save a checkpoint and stop when it is used (e.g. a GPU lease)."""
+    progress: bool = True
+    """Show the progress bar."""
     task: RunTaskConfig = field(
         default_factory=lambda: RunTaskConfig(substeps=25, model=training_model())
     )
@@ -80,6 +90,14 @@ class TrainStandArgs:
     """Simulator and torch threads."""
     overwrite: bool = False
     """Allow a fresh run into an existing run folder."""
+    backend: Literal["cpu", "warp"] = "cpu"
+    """Simulator: `cpu` (mujoco.batch threads) or `warp` (MuJoCo Warp, `pip install -e .[gpu]`)."""
+    device: str = "cpu"
+    """Torch device of the learner, and of the Warp simulator (e.g. cuda:0)."""
+    max_seconds: float | None = None
+    """Wall-clock budget [s]: save a checkpoint and stop when it is used (e.g. a GPU lease)."""
+    progress: bool = True
+    """Show the progress bar."""
     task: StandTaskConfig = field(
         default_factory=lambda: StandTaskConfig(
             substeps=25, model=training_model(), pose_library="policies/poses.npz"
@@ -98,7 +116,12 @@ def _train(name: str, args: TrainRunArgs | TrainStandArgs) -> int:
     if lib and not Path(lib).exists():
         print(f"pose library {lib} missing: nominal starts only")
         task_cfg = replace(task_cfg, pose_library=None)
-    env = registry.make(name, task_cfg)
+    sim = None
+    if args.backend == "warp":
+        from cassie_dash.sim.warp import WarpSim
+
+        sim = WarpSim(args.envs, 1, task_cfg.model, device=args.device)
+    env = registry.make(name, task_cfg, sim=sim)
     ppo = replace(args.ppo, seed=args.seed)
     train = TrainConfig(
         task=name,
@@ -108,13 +131,31 @@ def _train(name: str, args: TrainRunArgs | TrainStandArgs) -> int:
         resume=args.resume,
         overwrite=args.overwrite,
         num_threads=args.threads,
+        device=args.device,
+        progress=args.progress,
     )
     runner = Runner(env, ppo, train, obs_layout=env.obs_layout())
+    timer = None
+    budget_used = threading.Event()
+    if args.max_seconds is not None:  # stops like Ctrl-C: saves at the next iteration boundary
+
+        def stop() -> None:
+            budget_used.set()
+            runner.request_stop()
+
+        timer = threading.Timer(args.max_seconds, stop)
+        timer.daemon = True
+        timer.start()
     out = runner.learn()
+    if timer is not None:
+        timer.cancel()
     print(
         f"iteration {out['iteration']}  samples {out['samples']}  "
         f"wall {out['wall_s']:.0f} s  checkpoint {out['checkpoint']}"
     )
+    if out.get("interrupted") and budget_used.is_set():
+        print(f"time budget of {args.max_seconds} s used: stopped and saved")
+        return 0
     if out.get("interrupted"):
         import signal
 
