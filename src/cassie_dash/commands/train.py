@@ -39,14 +39,14 @@ def training_model() -> ModelConfig:
 
 
 @dataclass
-class TrainRunArgs:
-    """Train the running policy (PPO + LSTM, mirror loss)."""
+class _TrainArgs:
+    """Options every training command shares."""
 
     envs: int = 128
     """Parallel worlds (overrides task.num_envs)."""
     samples: int = 20_000_000
     """Sample budget (policy steps summed over worlds), counted across resumes."""
-    out: str = "runs/train-run"
+    out: str = "runs/train"
     """Run folder: checkpoints, latest.pt, metrics.csv, tb/."""
     resume: str | None = None
     """Checkpoint to resume from (model, optimizer, normalizer, counters, RNG, curriculum)."""
@@ -64,48 +64,38 @@ class TrainRunArgs:
     """Wall-clock budget [s]: save a checkpoint and stop when it is used (e.g. a GPU lease)."""
     progress: bool = True
     """Show the progress bar."""
-    task: RunTaskConfig = field(
-        default_factory=lambda: RunTaskConfig(substeps=25, model=training_model())
-    )
-    """Task config; any field can be overridden, e.g. --task.speed-range 0 3."""
     ppo: PPOConfig = field(default_factory=campaign_ppo)
     """PPO config, e.g. --ppo.learning-rate 1e-4."""
 
 
 @dataclass
-class TrainStandArgs:
+class TrainRunArgs(_TrainArgs):
+    """Train the running policy (PPO + LSTM, mirror loss)."""
+
+    samples: int = 20_000_000
+    """Sample budget (policy steps summed over worlds), counted across resumes."""
+    out: str = "runs/train-run"
+    """Run folder: checkpoints, latest.pt, metrics.csv, tb/."""
+    task: RunTaskConfig = field(
+        default_factory=lambda: RunTaskConfig(substeps=25, model=training_model())
+    )
+    """Task config; any field can be overridden, e.g. --task.speed-range 0 3."""
+
+
+@dataclass
+class TrainStandArgs(_TrainArgs):
     """Train the standing policy."""
 
-    envs: int = 64
-    """Parallel worlds."""
     samples: int = 5_000_000
     """Sample budget."""
     out: str = "runs/train-stand"
     """Run folder."""
-    resume: str | None = None
-    """Checkpoint to resume from."""
-    seed: int = 0
-    """Seed."""
-    threads: int = 2
-    """Simulator and torch threads."""
-    overwrite: bool = False
-    """Allow a fresh run into an existing run folder."""
-    backend: Literal["cpu", "warp"] = "cpu"
-    """Simulator: `cpu` (mujoco.batch threads) or `warp` (MuJoCo Warp, `pip install -e .[gpu]`)."""
-    device: str = "cpu"
-    """Torch device of the learner, and of the Warp simulator (e.g. cuda:0)."""
-    max_seconds: float | None = None
-    """Wall-clock budget [s]: save a checkpoint and stop when it is used (e.g. a GPU lease)."""
-    progress: bool = True
-    """Show the progress bar."""
     task: StandTaskConfig = field(
         default_factory=lambda: StandTaskConfig(
             substeps=25, model=training_model(), pose_library="policies/poses.npz"
         )
     )
-    """Task config."""
-    ppo: PPOConfig = field(default_factory=campaign_ppo)
-    """PPO config."""
+    """Task config; any field can be overridden, e.g. --task.height 0.95."""
 
 
 def _train(name: str, args: TrainRunArgs | TrainStandArgs) -> int:

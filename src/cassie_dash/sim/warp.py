@@ -384,18 +384,7 @@ class WarpSim:
         m = copy.deepcopy(self.model)
         with self._scope():
             rows = {f: v[world].detach().cpu().double().numpy() for f, v in self._mf.items()}
-        for f in (
-            "geom_friction",
-            "geom_solref",
-            "dof_damping",
-            "jnt_stiffness",
-            "actuator_gainprm",
-            "actuator_biasprm",
-            "actuator_delay",
-            "body_mass",
-            "body_inertia",
-            "body_ipos",
-        ):
+        for f in BATCHED_FIELDS[: BATCHED_FIELDS.index("body_ipos") + 1]:  # inputs of set_const
             getattr(m, f)[:] = rows[f]
         mujoco.mj_setConst(m, mujoco.MjData(m))
         return m
