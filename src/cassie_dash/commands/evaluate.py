@@ -105,6 +105,19 @@ class EvalStandArgs:
 @command("eval stand")
 def eval_stand_cmd(argv: list[str], prog: str) -> int:
     args = tyro.cli(EvalStandArgs, args=argv, prog=prog)
+    try:
+        out = stand_eval(args)
+    except (ValueError, FileNotFoundError) as e:
+        print(f"error: {e}")
+        return 2
+    _table([out])
+    if args.json:
+        emit_json(out)
+    return 0
+
+
+def stand_eval(args: EvalStandArgs) -> dict:
+    """success_apex / success_random over `trials` library starts each, and the nominal hold."""
     from pathlib import Path
 
     import torch
@@ -117,11 +130,9 @@ def eval_stand_cmd(argv: list[str], prog: str) -> int:
 
     for p in (args.policy, args.library):
         if not Path(p).exists():
-            print(f"error: {p} not found")
-            return 2
+            raise FileNotFoundError(f"{p} not found")
     if args.trials < 1:
-        print(f"error: --trials {args.trials}: need at least 1")
-        return 2
+        raise ValueError(f"--trials {args.trials}: need at least 1")
     policy = Policy.load(args.policy)
     lib = load_pose_library(args.library)
     apex = None
@@ -145,7 +156,7 @@ def eval_stand_cmd(argv: list[str], prog: str) -> int:
         StandCriteria(reach_s=args.nominal_seconds, hold_s=0.0),
         args.dr,
     )
-    out = {
+    return {
         "trials": n,
         "success_apex": float(res["held"][:n].float().mean()),
         "success_random": float(res["held"][n:].float().mean()),
@@ -154,7 +165,3 @@ def eval_stand_cmd(argv: list[str], prog: str) -> int:
         "nominal_held_s": args.nominal_seconds if not bool(nom["fell"][0]) else 0.0,
         "apex_phases": apex,
     }
-    _table([out])
-    if args.json:
-        emit_json(out)
-    return 0

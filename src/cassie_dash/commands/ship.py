@@ -36,7 +36,34 @@ class ShipArgs:
 
 @command("ship run")
 def ship_run_cmd(argv: list[str], prog: str) -> int:
-    args = tyro.cli(ShipArgs, args=argv, prog=prog)
+    return _ship(tyro.cli(ShipArgs, args=argv, prog=prog), "run")
+
+
+@dataclass
+class ShipStandArgs(ShipArgs):
+    """Export a standing checkpoint; meta.json records `cassie-dash eval stand --trials 50`."""
+
+    checkpoint: str = "runs/train-stand/latest.pt"
+    """Training checkpoint to ship."""
+    out: str = "policies/stand"
+    """Policy folder to (re)write."""
+    trials: int = 50
+    """Trials per start kind of the stored standing evaluation (0 skips it)."""
+
+
+@command("ship stand")
+def ship_stand_cmd(argv: list[str], prog: str) -> int:
+    return _ship(tyro.cli(ShipStandArgs, args=argv, prog=prog), "stand")
+
+
+def _eval_stand(out: Path, trials: int) -> dict:
+    """The standing evaluation, as `cassie-dash eval stand --json` computes it."""
+    from cassie_dash.commands.evaluate import EvalStandArgs, stand_eval
+
+    return stand_eval(EvalStandArgs(policy=str(out), trials=trials))
+
+
+def _ship(args: ShipArgs, task: str) -> int:
     from cassie_dash.analysis.evaluate import as_dicts, evaluate_run
     from cassie_dash.learn.policy import Policy, export_policy
 
@@ -48,7 +75,12 @@ def ship_run_cmd(argv: list[str], prog: str) -> int:
     export_policy(ckpt, out)
     meta_path = out / "meta.json"
     meta = json.loads(meta_path.read_text())
-    if args.eval_seconds > 0:
+    trials = getattr(args, "trials", 0)
+    if task == "stand" and trials > 0:
+        res = _eval_stand(out, trials)
+        _table([res])
+        meta["eval"] = {"command": f"cassie-dash eval stand --trials {trials}", **res}
+    elif task == "run" and args.eval_seconds > 0:
         speeds = [float(s) for s in args.speeds.split(",")]
         rows = as_dicts(
             evaluate_run(Policy.load(out), speeds, seconds=args.eval_seconds, progress=True)
