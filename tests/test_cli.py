@@ -80,3 +80,17 @@ def test_eval_stand_json(tmp_path, capsys) -> None:
     res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert res["trials"] == 2
     assert 0.0 <= res["success_apex"] <= 1.0 and 0.0 <= res["success_random"] <= 1.0
+
+
+def test_held_within_windows() -> None:
+    from cassie_dash.analysis.stand_eval import held_within
+
+    t = 20
+    static = torch.zeros(t, 4, dtype=torch.bool)
+    static[:, 0] = True  # static throughout
+    static[5:, 1] = True  # static from step 5 (a transient first)
+    static[12:, 2] = True  # static too late (reach window ends at step 8)
+    static[0:3, 3] = True  # static briefly, then not
+    held, first = held_within(static, reach_steps=8, hold_steps=10)
+    assert held.tolist() == [True, True, False, False]
+    assert first.tolist() == [0, 5, -1, -1]

@@ -52,8 +52,9 @@ def run_stand_trials(
     dr: bool = False,
     seed: int = 0,
 ) -> dict[str, torch.Tensor]:
-    """Run one world per start state; return per-world `fell`, `reached_at` (s, inf if
-    never) and `held` (static from `reached_at` for `hold_s`, no fall)."""
+    """Run one world per start state; return per-world `fell`, `held` (from some time
+    `reached_at` <= reach_s on, static for > 95 % of `hold_s`, and no fall) and `reached_at`
+    (the earliest such time [s], inf if none)."""
     n = int(qpos.shape[0])
     env = StandTask(_cfg(n, dr, seed))
     env.auto_reset = False
@@ -79,18 +80,28 @@ def run_stand_trials(
     dt = env.policy_dt
     reach_steps = round(crit.reach_s / dt)
     hold_steps = round(crit.hold_s / dt)
-    first = torch.where(static.any(0), static.float().argmax(0), torch.full((n,), steps))
-    reached = first < reach_steps
-    # held: static for > 95 % of the hold window right after reaching the stand
-    cs = torch.cat([torch.zeros(1, n), static.float().cumsum(0)])  # (steps + 1, n)
-    end = (first + hold_steps).clamp(max=steps)
-    count = cs.gather(0, end[None]) - cs.gather(0, first.clamp(max=steps)[None])
-    held = reached & (first + hold_steps <= steps) & (count[0] > 0.95 * hold_steps)
+    held, first_ok = held_within(static, reach_steps, hold_steps)
     return {
         "fell": ~alive,
-        "reached_at": torch.where(reached, first.float() * dt, torch.full((n,), float("inf"))),
+        "reached_at": torch.where(held, first_ok.float() * dt, torch.full((n,), float("inf"))),
         "held": held & alive,
     }
+
+
+def held_within(
+    static: torch.Tensor, reach_steps: int, hold_steps: int, frac: float = 0.95
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """(T, N) static flags -> (held (N,), first start step (N,), -1 if none): held if some start
+    t0 <= reach_steps begins a window of hold_steps that is static for >= frac of its steps."""
+    steps, n = static.shape
+    cs = torch.cat([torch.zeros(1, n), static.float().cumsum(0)])  # (T + 1, N)
+    t0 = torch.arange(0, min(reach_steps, steps - hold_steps) + 1)
+    if t0.numel() == 0:
+        raise ValueError(f"{steps} steps are fewer than the hold window of {hold_steps}")
+    window = cs[t0 + hold_steps] - cs[t0]  # static steps in [t0, t0 + hold)
+    ok = window >= frac * hold_steps
+    held = ok.any(0)
+    return held, torch.where(held, ok.float().argmax(0), torch.full((n,), -1))
 
 
 def select_starts(
