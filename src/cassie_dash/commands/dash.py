@@ -208,7 +208,11 @@ def best_speed(policy_dir: str, max_error: float = 0.2) -> float:
         and r.get("error") is not None and r["error"] <= max_error
     ]  # fmt: skip
     if not held:
-        raise ValueError(f"{meta_path}: the policy holds no speed > 0 within {max_error} m/s")
+        print(
+            f"warning: {meta_path}: the policy holds no speed > 0 within {max_error} m/s in its "
+            "evaluation; running the dash at 1 m/s anyway (expect it to fail)"
+        )
+        return 1.0
     return float(max(held))
 
 
