@@ -23,9 +23,9 @@ if [ -f .wpcache/warp-cache.tgz ]; then  # kernels compiled by an earlier sessio
   mkdir -p ~/.cache/warp && tar xzf .wpcache/warp-cache.tgz -C ~/.cache/warp
 fi
 # 1. check + speed: sim alone, then the task, at ENVS worlds (first one compiles the kernels)
-timeout 240 $PY -m cassie_dash.sim.warp --worlds "$ENVS" --steps 10 --device "$DEVICE" \
+timeout 240 $PY -m cassie_dash.cli bench warp --worlds "$ENVS" --steps 10 --device "$DEVICE" \
   2>&1 | grep -v '^Module ' | tee "$OUT/bench.log"
-timeout 120 $PY -m cassie_dash.sim.warp --worlds "$ENVS" --steps 10 --device "$DEVICE" --task \
+timeout 120 $PY -m cassie_dash.cli bench warp --worlds "$ENVS" --steps 10 --device "$DEVICE" --task \
   2>&1 | grep -v '^Module ' | tee -a "$OUT/bench.log"
 # 2. train with what is left (60 s kept for the final save and the copies)
 LEFT=$((LIMIT - SECONDS - 60))

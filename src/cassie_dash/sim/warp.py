@@ -55,7 +55,6 @@ from __future__ import annotations
 
 import contextlib
 import copy
-import sys
 from collections.abc import Callable, Iterator
 
 import mujoco
@@ -409,98 +408,3 @@ class WarpSim:
     def _check_world(self, world: int) -> None:
         if not 0 <= world < self.num_worlds:
             raise ValueError(f"world={world}: allowed 0..{self.num_worlds - 1}")
-
-
-# --- benchmark (the device check in docs/GPU.md) -----------------------------------------------
-def bench(
-    worlds: tuple[int, ...] = (1024, 4096, 8192),
-    substeps: int = 25,
-    steps: int = 20,
-    device: str = "cuda:0",
-    task: bool = False,
-) -> list[dict]:
-    """Policy steps/s of `WarpSim` (set_targets + step(substeps)), or of the whole running task
-    on it (`task=True`: `RunTask.step`, rewards/observations/resets included), per world count.
-
-    Uses the training physics (1 kHz, `commands.train.training_model`). `setup_s` is the
-    construction plus two warm-up steps (kernel compilation when the cache is cold, graph
-    capture); `steps_per_s` counts policy steps summed over worlds."""
-    return [_bench_one(n, substeps, steps, device, task) for n in worlds]
-
-
-def _bench_one(n: int, substeps: int, steps: int, device: str, task: bool) -> dict:
-    import time
-
-    from cassie_dash.commands.train import training_model
-    from cassie_dash.model.constants import NEUTRAL, NOMINAL_QPOS
-
-    cfg = training_model()
-    t0 = time.perf_counter()
-    sim = WarpSim(n, 1, cfg, device=device)
-    dev = sim.device
-    if task:
-        from cassie_dash.tasks.run import RunTask, RunTaskConfig
-
-        env = RunTask(RunTaskConfig(num_envs=n, substeps=substeps, model=cfg), sim=sim)
-        gen = torch.Generator(device=dev).manual_seed(0)
-
-        def one(k: int) -> None:
-            env.step(0.3 * torch.randn(n, 10, generator=gen, device=dev))
-
-    else:
-        sim.reset(
-            torch.arange(n, device=dev),
-            torch.tensor(NOMINAL_QPOS).expand(n, -1),
-            torch.zeros(n, sim.model.nv),
-            torch.tensor(NEUTRAL).expand(n, -1),
-        )
-        base = torch.tensor(NEUTRAL, dtype=torch.float32, device=dev)
-        phase = torch.arange(10, device=dev)
-
-        def one(k: int) -> None:
-            sim.set_targets((base + 0.15 * torch.sin(0.2 * k + phase)).expand(n, -1))
-            sim.step(substeps)
-
-    def sync() -> None:
-        if dev.type == "cuda":
-            torch.cuda.synchronize(dev)
-
-    for k in range(2):
-        one(k)
-    sync()
-    setup = time.perf_counter() - t0
-    t1 = time.perf_counter()
-    for k in range(steps):
-        one(k)
-    sync()
-    dt = time.perf_counter() - t1
-    return {
-        "worlds": n,
-        "substeps": substeps,
-        "what": "task" if task else "sim",
-        "steps_per_s": round(n * steps / dt, 1),
-        "physics_steps_per_s": round(n * steps * substeps / dt),
-        "setup_s": round(setup, 1),
-        "device": str(dev),
-    }
-
-
-def _main(argv: list[str] | None = None) -> int:
-    import argparse
-    import json
-
-    ap = argparse.ArgumentParser(prog="python -m cassie_dash.sim.warp", description=bench.__doc__)
-    ap.add_argument("--worlds", type=int, nargs="+", default=[1024, 4096, 8192])
-    ap.add_argument("--substeps", type=int, default=25)
-    ap.add_argument("--steps", type=int, default=20)
-    ap.add_argument("--device", default="cuda:0")
-    ap.add_argument("--task", action="store_true", help="time RunTask.step on WarpSim")
-    args = ap.parse_args(argv)
-    for n in args.worlds:  # one line per size as it finishes (a cut-off run keeps its rows)
-        print(json.dumps(_bench_one(n, args.substeps, args.steps, args.device, args.task)))
-        sys.stdout.flush()
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(_main())

@@ -1,0 +1,97 @@
+"""`cassie-dash bench warp`: steps/s of the MuJoCo Warp backend (the device check of
+docs/GPU.md), simulator alone or the whole running task on it, one JSON line per world count
+as it finishes (a cut-off run keeps its rows)."""
+
+from __future__ import annotations
+
+import json
+import sys
+from dataclasses import dataclass
+
+import torch
+import tyro
+
+from cassie_dash.cli import command
+
+
+@dataclass
+class BenchWarpArgs:
+    """Policy steps/s of WarpSim (set_targets + step), or of RunTask.step on it (--task)."""
+
+    worlds: tuple[int, ...] = (1024, 4096, 8192)
+    """World counts to time."""
+    substeps: int = 25
+    """Physics steps per policy step (25 = the 1 kHz training physics)."""
+    steps: int = 20
+    """Timed policy steps per world count (after two warm-up steps)."""
+    device: str = "cuda:0"
+    """Warp/torch device."""
+    task: bool = False
+    """Time the whole running task (rewards, observations, resets) instead of the simulator."""
+
+
+@command("bench warp")
+def bench_warp_cmd(argv: list[str], prog: str) -> int:
+    args = tyro.cli(BenchWarpArgs, args=argv, prog=prog)
+    for n in args.worlds:
+        print(json.dumps(_bench_one(n, args.substeps, args.steps, args.device, args.task)))
+        sys.stdout.flush()
+    return 0
+
+
+def _bench_one(n: int, substeps: int, steps: int, device: str, task: bool) -> dict:
+    import time
+
+    from cassie_dash.commands.train import training_model
+    from cassie_dash.model.constants import NEUTRAL, NOMINAL_QPOS
+    from cassie_dash.sim.warp import WarpSim
+
+    cfg = training_model()
+    t0 = time.perf_counter()
+    sim = WarpSim(n, 1, cfg, device=device)
+    dev = sim.device
+    if task:
+        from cassie_dash.tasks.run import RunTask, RunTaskConfig
+
+        env = RunTask(RunTaskConfig(num_envs=n, substeps=substeps, model=cfg), sim=sim)
+        gen = torch.Generator(device=dev).manual_seed(0)
+
+        def one(k: int) -> None:
+            env.step(0.3 * torch.randn(n, 10, generator=gen, device=dev))
+
+    else:
+        sim.reset(
+            torch.arange(n, device=dev),
+            torch.tensor(NOMINAL_QPOS).expand(n, -1),
+            torch.zeros(n, sim.model.nv),
+            torch.tensor(NEUTRAL).expand(n, -1),
+        )
+        base = torch.tensor(NEUTRAL, dtype=torch.float32, device=dev)
+        phase = torch.arange(10, device=dev)
+
+        def one(k: int) -> None:
+            sim.set_targets((base + 0.15 * torch.sin(0.2 * k + phase)).expand(n, -1))
+            sim.step(substeps)
+
+    def sync() -> None:
+        if dev.type == "cuda":
+            torch.cuda.synchronize(dev)
+
+    for k in range(2):
+        one(k)
+    sync()
+    setup = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    for k in range(steps):
+        one(k)
+    sync()
+    dt = time.perf_counter() - t1
+    return {
+        "worlds": n,
+        "substeps": substeps,
+        "what": "task" if task else "sim",
+        "steps_per_s": round(n * steps / dt, 1),
+        "physics_steps_per_s": round(n * steps * substeps / dt),
+        "setup_s": round(setup, 1),
+        "device": str(dev),
+    }
