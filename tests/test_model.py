@@ -311,6 +311,11 @@ def test_sensors(model: mujoco.MjModel) -> None:
         model.site(site)
     assert s(C.FLOOR_CONTACTS_SENSOR)[0] == 2 == s("left-foot-found")[0] + s("right-foot-found")[0]
     assert np.all(model.sensor_noise == 0)
+    d.ctrl[:] = C.NEUTRAL + 0.2  # off-target, so the drives push
+    mujoco.mj_forward(model, d)
+    torques = np.array([s(f"{n}-torque")[0] for n in C.MOTOR_NAMES])
+    np.testing.assert_allclose(torques, d.actuator_force)
+    assert np.abs(torques).min() > 0
 
 
 def test_scene_and_camera(model: mujoco.MjModel, plain: mujoco.MjModel) -> None:

@@ -281,6 +281,8 @@ def _sensor_xml() -> str:
             'data="found"/>',
         ]
     out.append(f'<contact name="{C.FLOOR_CONTACTS_SENSOR}" geom2="{C.FLOOR_GEOM}" data="found"/>')
+    for name in C.MOTOR_NAMES:  # joint-side drive torque (the actuators have gear 1)
+        out.append(f'<actuatorfrc name="{name}-torque" actuator="{name}"/>')
     return "<sensor>\n" + "\n".join(out) + "\n</sensor>"
 
 
