@@ -21,6 +21,8 @@ import numpy as np
 import pytest
 import torch
 
+from cassie_dash.sim.randomize import PARAM_NAMES
+
 pytest.importorskip("mujoco_warp")
 
 from cassie_dash.model.constants import NEUTRAL, NOMINAL_QPOS  # noqa: E402
@@ -140,17 +142,7 @@ def _knob(name: str, sim) -> dict[str, torch.Tensor]:
     return p
 
 
-KNOBS = (
-    "friction_scale",
-    "mass_scale",
-    "com_offset",
-    "damping_scale",
-    "spring_scale",
-    "kp_scale",
-    "kd_scale",
-    "torque_efficiency",
-    "contact_stiffness_scale",
-)
+KNOBS = tuple(n for n in PARAM_NAMES if n != "delay_s")  # delay: its own test
 
 
 @pytest.mark.parametrize("name", KNOBS)

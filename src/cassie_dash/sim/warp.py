@@ -65,7 +65,7 @@ from cassie_dash.model.kinematics import pd_gains, write_pd_gains
 from cassie_dash.model.mjcf import ModelConfig, load_model
 from cassie_dash.sim.backend import SimState
 from cassie_dash.sim.cpu import SPRING_JOINTS, _history_basis
-from cassie_dash.sim.randomize import check_names
+from cassie_dash.sim.randomize import PARAM_NAMES, check_names
 
 try:  # the optional `gpu` extra
     import mujoco_warp as mjw
@@ -95,19 +95,8 @@ BATCHED_FIELDS = (
     "actuator_acc0",
 )
 
-#: Randomization knobs and what they need from the model (all supported by this backend).
-SUPPORTED_PARAMS = (
-    "friction_scale",
-    "mass_scale",
-    "com_offset",
-    "damping_scale",
-    "spring_scale",
-    "kp_scale",
-    "kd_scale",
-    "torque_efficiency",
-    "contact_stiffness_scale",
-    "delay_s",
-)
+#: Randomization knobs this backend applies: the whole vocabulary of `sim.randomize`.
+SUPPORTED_PARAMS = PARAM_NAMES
 
 
 def available() -> bool:
