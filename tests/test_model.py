@@ -377,3 +377,24 @@ def test_drop_from_nominal() -> None:
     assert not any(w.number for w in d.warning)
     assert min(z) < 0.5 < C.NOMINAL_PELVIS_HEIGHT  # pure PD cannot balance: it falls
     assert z[-1] > 0.1  # and lands on its pelvis collider, not through the floor
+
+
+def test_right_leg_is_the_mirror_of_the_left_at_qpos0():
+    """The derived right leg (bodies.mirror_body) places every body at the reflection y -> -y of
+    its left counterpart, with the same mass and principal inertia (world frame, qpos0)."""
+    from cassie_dash.model.bodies import BODIES, mirror_quat
+
+    m = load_model()
+    d = mujoco.MjData(m)
+    mujoco.mj_kinematics(m, d)
+    lefts = [b.name for b in BODIES if b.name.startswith("left-")]
+    assert len(lefts) == 12
+    for name in lefts:
+        left, right = m.body(name), m.body(name.replace("left-", "right-"))
+        assert d.xpos[right.id] == pytest.approx(d.xpos[left.id] * [1, -1, 1], abs=1e-9)
+        assert m.body_mass[right.id] == m.body_mass[left.id]
+        assert sorted(m.body_inertia[right.id]) == pytest.approx(sorted(m.body_inertia[left.id]))
+    q = (0.9465141602, -0.01450650965, 0.04298104553, -0.3194575643)
+    for kp, kc in ((1, 1), (1, 2), (2, 2)):  # S_p (S_p R S_c) S_c = R
+        twice = mirror_quat(mirror_quat(q, kp, kc), kp, kc)
+        assert min(np.abs(np.subtract(twice, q)).max(), np.abs(np.add(twice, q)).max()) < 1e-12

@@ -33,9 +33,14 @@ def campaign_ppo() -> PPOConfig:
     )
 
 
+TRAIN_SUBSTEPS = 12
+"""Physics steps per 40 Hz policy step in training (docs/TRAINING.md, "Physics step")."""
+
+
 def training_model() -> ModelConfig:
-    """Physics for training: 1 kHz (25 substeps per 40 Hz step), half the cost of 2 kHz."""
-    return ModelConfig(timestep=0.001)
+    """Physics for training: 12 steps of 25/12 ms (480 Hz) per 40 Hz policy step, a quarter of
+    the cost of the 2 kHz evaluation physics; the evaluation at 2 kHz is the check."""
+    return ModelConfig(timestep=0.025 / TRAIN_SUBSTEPS)
 
 
 @dataclass
@@ -77,7 +82,7 @@ class TrainRunArgs(_TrainArgs):
     out: str = "runs/train-run"
     """Run folder: checkpoints, latest.pt, metrics.csv, tb/."""
     task: RunTaskConfig = field(
-        default_factory=lambda: RunTaskConfig(substeps=25, model=training_model())
+        default_factory=lambda: RunTaskConfig(substeps=TRAIN_SUBSTEPS, model=training_model())
     )
     """Task config; any field can be overridden, e.g. --task.speed-range 0 3."""
 
@@ -92,7 +97,7 @@ class TrainStandArgs(_TrainArgs):
     """Run folder."""
     task: StandTaskConfig = field(
         default_factory=lambda: StandTaskConfig(
-            substeps=25, model=training_model(), pose_library="policies/poses.npz"
+            substeps=TRAIN_SUBSTEPS, model=training_model(), pose_library="policies/poses.npz"
         )
     )
     """Task config; any field can be overridden, e.g. --task.height 0.95."""
@@ -182,7 +187,7 @@ def bench_train_cmd(argv: list[str], prog: str) -> int:
     from cassie_dash.learn.bench import bench_train
 
     def make_env():
-        cfg = RunTaskConfig(num_envs=args.envs, substeps=25, model=training_model())
+        cfg = RunTaskConfig(num_envs=args.envs, substeps=TRAIN_SUBSTEPS, model=training_model())
         return registry.make("run", cfg)
 
     row = bench_train(make_env, campaign_ppo(), iterations=3 if args.quick else 10)
