@@ -9,17 +9,17 @@ import numpy as np
 import pytest
 import torch
 
-from cassie_dash.analysis.mechanics import (
+from cassie_dash.analysis.events import (
     METRICS,
     WEIGHT,
     EventConfig,
-    aggregate,
     contacts,
     debounce,
     hysteresis,
     saturation,
     world_metrics,
 )
+from cassie_dash.analysis.mechanics import aggregate
 from cassie_dash.commands.analysis import mechanics_main, search_main
 from cassie_dash.model.constants import JOINT_TORQUE_LIMIT, MOTOR_NAMES
 
