@@ -15,16 +15,12 @@ import datetime
 import io
 import json
 import math
-import random
 import signal
-import threading
 import warnings
-from collections.abc import Callable, Iterator
 from pathlib import Path
 from time import perf_counter
 from typing import Any
 
-import numpy as np
 import torch
 from rich.progress import BarColumn, Progress, TextColumn
 from rsl_rl.env import VecEnv
@@ -52,35 +48,7 @@ from cassie_dash.learn.metrics import (
 )
 from cassie_dash.learn.mirror_ppo import MirrorPPO
 from cassie_dash.learn.policy import ObsLayout, git_commit, normalize_layout
-
-
-def seed_everything(seed: int) -> None:
-    """Seed python, numpy and torch global RNGs."""
-    random.seed(seed)
-    np.random.seed(seed % 2**32)  # noqa: NPY002 (seed the legacy global RNG others use)
-    torch.manual_seed(seed)
-
-
-@contextlib.contextmanager
-def stop_on_signals(request_stop: Callable[[int], None]) -> Iterator[None]:
-    """Route SIGINT/SIGTERM to ``request_stop``; a second signal raises ``KeyboardInterrupt``."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    received: list[int] = []
-
-    def handler(signum: int, frame: Any) -> None:
-        if received:
-            raise KeyboardInterrupt(f"second signal {signal.Signals(signum).name}")
-        received.append(signum)
-        request_stop(signum)
-
-    previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for s, h in previous.items():
-            signal.signal(s, h)
+from cassie_dash.learn.process import seed_everything, stop_on_signals
 
 
 class Runner:
