@@ -237,3 +237,13 @@ def test_phases_json_roundtrip(tmp_path) -> None:
         GaitPhases.load(tmp_path / "missing.json")
     with pytest.raises(ValueError, match=r"each in \[0, 1\)"):
         GaitPhases(start_phase=1.2, apex_phase=(0.8, 0.8))
+
+
+def test_race_time_out_scales_with_the_speed():
+    """The default time-out leaves a slow dash time to finish (100 m at 1 m/s needs 100 s)."""
+    assert DashConfig(speed=1.0).race_limit_s == pytest.approx(2 * (100.0 + 2.0))
+    assert DashConfig(speed=5.0).race_limit_s == pytest.approx(44.0)
+    assert DashConfig(speed=5.0, distance=1.0).race_limit_s == 30.0
+    assert DashConfig(speed=1.0, max_race_s=7.0).race_limit_s == 7.0
+    with pytest.raises(ValueError, match="max_race_s"):
+        DashConfig(max_race_s=0.0)

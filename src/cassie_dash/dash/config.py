@@ -48,8 +48,9 @@ class DashConfig:
     """'apex-neg': least time at the negative command before an apex may switch [s]."""
     hold_s: float = 3.0
     """Stage 5: standing after the switch before success is judged [s]."""
-    max_race_s: float = 60.0
-    """A trial not past the finish line this long after the start signal fails [s]."""
+    max_race_s: float | None = None
+    """A trial not past the finish line this long after the start signal fails [s]; default
+    (None): twice the ideal race time at the target speed plus the ramp, at least 30 s."""
     still_speed: float = 0.05
     """Success: pelvis speed at the end below this [m/s]."""
     contact_force: float = 20.0
@@ -70,13 +71,20 @@ class DashConfig:
             "neg_speed": (self.neg_speed, -1.0, 0.0),
             "neg_min_s": (self.neg_min_s, 0.0, 60.0),
             "hold_s": (self.hold_s, 0.0, 600.0),
-            "max_race_s": (self.max_race_s, 0.1, 3600.0),
+            "max_race_s": (self.race_limit_s, 0.1, 3600.0),
             "still_speed": (self.still_speed, 0.0, 10.0),
             "contact_force": (self.contact_force, 0.0, 1000.0),
         }
         for name, (v, lo, hi) in checks.items():
             if not (lo <= v <= hi) or not math.isfinite(v):
                 raise ValueError(f"DashConfig.{name}={v}: allowed range [{lo}, {hi}]")
+
+    @property
+    def race_limit_s(self) -> float:
+        """The time-out of the race [s] (`max_race_s` or its default)."""
+        if self.max_race_s is not None:
+            return self.max_race_s
+        return max(30.0, 2.0 * (self.distance / self.speed + self.accel_s))
 
 
 def strategy_codes(names: Sequence[str]) -> torch.Tensor:

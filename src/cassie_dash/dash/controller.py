@@ -161,7 +161,7 @@ class DashController:
     def max_steps(self) -> int:
         """Upper bound on the steps of a dash (time-out, ramps, the longest apex wait, hold)."""
         c = self.cfg
-        total = c.stand_s + c.max_race_s + c.decel_s + c.settle_s + c.neg_min_s + c.hold_s
+        total = c.stand_s + c.race_limit_s + c.decel_s + c.settle_s + c.neg_min_s + c.hold_s
         return math.ceil((total + 1.0 / FREQ_RANGE[0]) / self.dt) + 10  # + slowest cycle
 
     def expected_steps(self) -> int:
@@ -239,7 +239,7 @@ class DashController:
             self.stage[go] = DONE
             self._set_ev("end", go, t)
         late = act & ((self.stage == 1) | (self.stage == 2))
-        self._fail(late & (t - self._ev("accelerate") > c.max_race_s), "timeout")
+        self._fail(late & (t - self._ev("accelerate") > c.race_limit_s), "timeout")
 
     def _judge(self, mask: torch.Tensor) -> None:
         """Success test at the end of the hold for worlds `mask`."""
