@@ -20,8 +20,8 @@ class BenchWarpArgs:
 
     worlds: tuple[int, ...] = (1024, 4096, 8192)
     """World counts to time."""
-    substeps: int = 25
-    """Physics steps per policy step (25 = the 1 kHz training physics)."""
+    substeps: int = 12
+    """Physics steps per policy step (12 = the training physics, `commands.train`)."""
     steps: int = 20
     """Timed policy steps per world count (after two warm-up steps)."""
     device: str = "cuda:0"
