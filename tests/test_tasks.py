@@ -74,6 +74,15 @@ def test_command_sampling_bounds() -> None:
     assert ((env.freq - f0).abs() <= 0.625 + 1e-6).all()
     assert (env.ratio >= 0.05).all() and (env.ratio <= 0.95).all()
     assert (env.freq >= 0.5).all() and (env.freq <= 3.0).all()
+    zero = (env.speed_cmd == 0).float().mean()  # zero_speed_prob 0.1 of 256 draws
+    assert 0.03 < zero < 0.2
+
+
+@pytest.mark.parametrize("prob", [0.0, 1.0])
+def test_zero_speed_probability_extremes(prob: float) -> None:
+    env = RunTask(RunTaskConfig(num_envs=64, nthread=1, curriculum=False, zero_speed_prob=prob))
+    assert bool((env.speed_cmd == 0).all()) == (prob == 1.0)
+    assert bool((env.speed_cmd == 0).any()) == (prob == 1.0)
 
 
 def test_reward_terms_on_constructed_states() -> None:

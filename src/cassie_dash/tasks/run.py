@@ -77,6 +77,9 @@ class RunTaskConfig(EnvConfig):
     """Promote when the mean speed error of episodes near the top speed is below this [m/s]."""
     init_speed_prob: float = 0.8
     """Probability that a reset starts the pelvis moving at a fraction of the command [-]."""
+    zero_speed_prob: float = 0.1
+    """Probability that a sampled speed command is exactly 0 (stepping in place: the dash
+    starts and ends there, and U[0, v_max] alone rarely draws it once v_max grows) [-]."""
     weights: dict[str, TermWeight] = field(default_factory=default_run_weights)
     """Reward terms: weight and kernel scale per term name."""
 
@@ -91,7 +94,13 @@ class RunTaskConfig(EnvConfig):
         flo, fhi = self.freq_range
         if not (0.0 < flo <= fhi):
             raise ValueError(f"RunTaskConfig.freq_range={self.freq_range}: need 0 < lo <= hi")
-        for name in ("ratio_offset", "freq_offset", "resample_prob", "init_speed_prob"):
+        for name in (
+            "ratio_offset",
+            "freq_offset",
+            "resample_prob",
+            "init_speed_prob",
+            "zero_speed_prob",
+        ):
             v = getattr(self, name)
             if not (0.0 <= v <= (1.0 if name.endswith("prob") else 2.0)):
                 raise ValueError(f"RunTaskConfig.{name}={v}: out of range")
@@ -176,6 +185,7 @@ class RunTask(CassieEnv):
         n = int(ids.numel())
         lo = c.speed_range[0]
         speed = lo + (self.speed_max - lo) * self._rand(n)
+        speed = torch.where(self._rand(n) < c.zero_speed_prob, torch.zeros_like(speed), speed)
         r0, f0 = self.schedule(speed)
         u = 2 * self._rand(n, 2) - 1
         self.speed_cmd[ids] = speed
