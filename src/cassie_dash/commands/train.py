@@ -47,8 +47,9 @@ def training_model() -> ModelConfig:
 class _TrainArgs:
     """Options every training command shares."""
 
-    envs: int = 128
-    """Parallel worlds (overrides task.num_envs)."""
+    envs: int = 256
+    """Parallel worlds (overrides task.num_envs); 256 amortize the per-step Python and the PPO
+    update better than 128 (+13 % samples/s on 2 cores, docs/TRAINING.md)."""
     samples: int = 20_000_000
     """Sample budget (policy steps summed over worlds), counted across resumes."""
     out: str = "runs/train"
