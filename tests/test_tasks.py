@@ -85,6 +85,18 @@ def test_zero_speed_probability_extremes(prob: float) -> None:
     assert bool((env.speed_cmd == 0).any()) == (prob == 1.0)
 
 
+def test_frontier_sampling_fills_the_top_band() -> None:
+    def top_share(prob: float) -> float:
+        cfg = RunTaskConfig(num_envs=512, nthread=1, zero_speed_prob=0.0, frontier_prob=prob)
+        env = RunTask(cfg)  # curriculum on: v_max = 1.5, band [0.75, 1.5]
+        assert (env.speed_cmd <= env.speed_max + 1e-6).all()
+        return float((env.speed_cmd >= env.speed_max - cfg.curriculum_band).float().mean())
+
+    assert 0.4 < top_share(0.0) < 0.6  # uniform: the band is half of [0, 1.5]
+    assert top_share(1.0) == 1.0
+    assert 0.6 < top_share(0.5) < 0.85  # 0.5 + 0.5 * 0.5
+
+
 def test_reward_terms_on_constructed_states() -> None:
     still = constructed_state(foot_vel=(0.0, 0.0), swing=(0.0, 0.0))
     slide = constructed_state(foot_vel=(0.5, 0.0), swing=(0.0, 0.0))

@@ -75,6 +75,11 @@ class RunTaskConfig(EnvConfig):
     """Increase of the top speed per promotion [m/s]."""
     curriculum_error: float = 0.35
     """Promote when the mean speed error of episodes near the top speed is below this [m/s]."""
+    curriculum_band: float = 0.75
+    """Width of the top band [v_max - band, v_max] whose episodes judge promotion [m/s]."""
+    frontier_prob: float = 0.3
+    """Probability that a speed command is drawn from the top band instead of U[0, v_max]: the
+    frontier of the curriculum gets more experience than its share of the range [-]."""
     init_speed_prob: float = 0.8
     """Probability that a reset starts the pelvis moving at a fraction of the command [-]."""
     zero_speed_prob: float = 0.1
@@ -100,6 +105,8 @@ class RunTaskConfig(EnvConfig):
             "resample_prob",
             "init_speed_prob",
             "zero_speed_prob",
+            "frontier_prob",
+            "curriculum_band",
         ):
             v = getattr(self, name)
             if not (0.0 <= v <= (1.0 if name.endswith("prob") else 2.0)):
@@ -185,6 +192,9 @@ class RunTask(CassieEnv):
         n = int(ids.numel())
         lo = c.speed_range[0]
         speed = lo + (self.speed_max - lo) * self._rand(n)
+        band_lo = max(lo, self.speed_max - c.curriculum_band)
+        band = band_lo + (self.speed_max - band_lo) * self._rand(n)
+        speed = torch.where(self._rand(n) < c.frontier_prob, band, speed)
         speed = torch.where(self._rand(n) < c.zero_speed_prob, torch.zeros_like(speed), speed)
         r0, f0 = self.schedule(speed)
         u = 2 * self._rand(n, 2) - 1
@@ -268,7 +278,7 @@ class RunTask(CassieEnv):
         c = self.cfg
         if not c.curriculum or self.fixed_commands is not None:
             return
-        top = self.speed_cmd[ids] > self.speed_max - 0.75
+        top = self.speed_cmd[ids] > self.speed_max - c.curriculum_band
         full = self.episode_length_buf[ids] >= self.max_episode_length
         if bool(top.any()):
             good = ((err[top] < c.curriculum_error) & full[top]).float()
