@@ -49,7 +49,8 @@ class MechanicsArgs:
     schedule: str | None = None
     """Fitted schedule JSON (default: runs/search/schedule.json, else the shipped optimized)."""
     top5: str | None = None
-    """Search top5.csv whose combinations are averaged per speed (default: runs/search/top5.csv)."""
+    """Search top5.csv whose combinations are averaged per speed (default: runs/search/top5.csv,
+    else the shipped policies/search_top5.csv)."""
     out: str = "runs/mechanics"
     """Output folder: mechanics.csv, mechanics.png."""
     quick: bool = False
@@ -152,7 +153,9 @@ def load_inputs(args: MechanicsArgs) -> tuple[Any, dict | None, list[str]]:
         except json.JSONDecodeError as e:
             raise ValueError(f"schedule file {sched_path}: not JSON ({e})") from e
         notes.append(f"fitted schedule: {sched_path}")
-    top_path = _find(args.top5, (f"{DEFAULT_SEARCH_DIR}/top5.csv",), "top5")
+    top_path = _find(
+        args.top5, (f"{DEFAULT_SEARCH_DIR}/top5.csv", "policies/search_top5.csv"), "top5"
+    )
     top5 = read_table(top_path, ("speed", "ratio", "freq")) if top_path else None
     if top_path:
         notes.append(f"top-5 combinations: {top_path}")
