@@ -118,6 +118,28 @@ def test_pose_library_roundtrip(tmp_path) -> None:
     assert path.stat().st_size < 1_000_000
 
 
+def test_stand_task_adds_the_mirrored_library(tmp_path) -> None:
+    from cassie_dash.model.mirror import mirror_qpos, mirror_qvel
+    from cassie_dash.tasks.stand import StandTask, StandTaskConfig, mirrored_library
+
+    cfg = PoseConfig(commands=(0.0, 0.5), repeats=1, steps=14, settle_steps=2, every=3, nthread=1)
+    lib = collect_poses(ZeroPolicy(), cfg)
+    lib = {k: torch.as_tensor(v) for k, v in lib.items()}
+    k = lib["qpos"].shape[0]
+    both = mirrored_library(lib)
+    assert both["qpos"].shape == (2 * k, 35) and both["command"].shape == (2 * k,)
+    torch.testing.assert_close(mirror_qpos(both["qpos"][k:]), lib["qpos"])  # an involution
+    torch.testing.assert_close(mirror_qvel(both["qvel"][k:]), lib["qvel"])
+    torch.testing.assert_close(torch.remainder(both["phase"][k:] - lib["phase"], 1.0),
+                               torch.full((k,), 0.5))  # fmt: skip
+    # a mirrored state is not the state itself: the pelvis y and the legs swap
+    assert not torch.allclose(both["qpos"][k:], lib["qpos"])
+    for mirror, size in ((True, 2 * k), (False, k)):
+        task_cfg = StandTaskConfig(num_envs=2, nthread=1, mirror_library=mirror)
+        env = StandTask(task_cfg, library={n: v.clone() for n, v in lib.items()})
+        assert env.library["qpos"].shape[0] == size
+
+
 def test_phases_command_writes_json_and_figures(policies, tmp_path, monkeypatch, capsys) -> None:
     from dataclasses import asdict
 

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from cassie_dash.model.mirror import mirror_qpos, mirror_qvel
 from cassie_dash.tasks.env import CassieEnv, EnvConfig
 from cassie_dash.tasks.manager import TermWeight
 from cassie_dash.tasks.run import nominal_foot_quat
@@ -50,6 +51,9 @@ class StandTaskConfig(EnvConfig):
     """An .npz of start states (qpos, qvel) from the running policy; None = nominal only."""
     library_prob: float = 0.8
     """Probability that a reset draws from the pose library (if one is given) [-]."""
+    mirror_library: bool = True
+    """Add the left-right mirror of every library state: a running policy's stepping is never
+    exactly symmetric, and the standing policy should catch either side equally."""
     weights: dict[str, TermWeight] = field(default_factory=default_stand_weights)
     """Reward terms: weight and kernel scale per term name."""
 
@@ -61,6 +65,17 @@ class StandTaskConfig(EnvConfig):
             raise ValueError(f"StandTaskConfig.stance_width={self.stance_width}: range [0.1, 0.6]")
         if not 0.0 <= self.library_prob <= 1.0:
             raise ValueError(f"StandTaskConfig.library_prob={self.library_prob}: range [0, 1]")
+
+
+def mirrored_library(lib: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """The library followed by its left-right mirror (qpos, qvel mirrored, the left-foot phase
+    shifted by half a cycle; other per-state fields copied)."""
+    out = {k: torch.cat([v, v]) for k, v in lib.items()}
+    out["qpos"] = torch.cat([lib["qpos"], mirror_qpos(lib["qpos"])])
+    out["qvel"] = torch.cat([lib["qvel"], mirror_qvel(lib["qvel"])])
+    if "phase" in lib:
+        out["phase"] = torch.cat([lib["phase"], torch.remainder(lib["phase"] + 0.5, 1.0)])
+    return out
 
 
 def load_pose_library(path: str | Path) -> dict[str, torch.Tensor]:
@@ -79,6 +94,8 @@ class StandTask(CassieEnv):
     def __init__(self, cfg: StandTaskConfig, sim=None, library: dict | None = None):
         if library is None and cfg.pose_library:
             library = load_pose_library(cfg.pose_library)
+        if library is not None and cfg.mirror_library:
+            library = mirrored_library(library)
         self.library = library
         super().__init__(cfg, sim)
 
