@@ -130,6 +130,9 @@ def test_saturation_fraction_and_top_motor() -> None:
     assert agg["top_saturating"][0] == MOTOR_NAMES[5] == "right-hip-roll"
     assert agg["n_worlds"][0] == 2 and agg["n_fallen"][0] == 1
     assert agg["grf_eff"][0] == 1.0  # the fallen world is left out
+    per["saturation"] = np.zeros_like(sat)
+    agg = aggregate(np.array([3.0, 3.0]), per, np.array([3.0]))
+    assert agg["top_saturating"][0] == "" and agg["top_saturation"][0] == 0.0
 
 
 class FakePolicy:

@@ -149,9 +149,11 @@ def aggregate(speed: np.ndarray, per_world: dict[str, np.ndarray], speeds: np.nd
         sat = per_world["saturation"][ok].mean(0) if ok.any() else np.full(10, np.nan)
         for m, s in zip(MOTOR_NAMES, sat, strict=True):
             cols[f"sat_{m}"].append(float(s))
-        top = int(np.nanargmax(sat)) if np.isfinite(sat).any() else None
-        cols["top_saturating"].append(MOTOR_NAMES[top] if top is not None else "")
-        cols["top_saturation"].append(float(sat[top]) if top is not None else float("nan"))
+        # no motor is named when none reaches its limit (argmax of zeros would name the first)
+        peak = float(np.nanmax(sat)) if np.isfinite(sat).any() else float("nan")
+        top = MOTOR_NAMES[int(np.nanargmax(sat))] if peak > 0 else ""
+        cols["top_saturating"].append(top)
+        cols["top_saturation"].append(peak)
     return {k: np.asarray(v) for k, v in cols.items()}
 
 
