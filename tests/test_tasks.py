@@ -97,6 +97,21 @@ def test_frontier_sampling_fills_the_top_band() -> None:
     assert 0.6 < top_share(0.5) < 0.85  # 0.5 + 0.5 * 0.5
 
 
+def test_settled_speed_error_skips_the_first_seconds_of_each_command() -> None:
+    cfg = RunTaskConfig(num_envs=4, nthread=1, curriculum=False, resample_prob=0.0)
+    env = RunTask(cfg)
+    env.auto_reset = False  # a fall must not restart the episode buffers mid-test
+    env.reset()
+    settle = round(cfg.curriculum_settle_s / env.policy_dt)
+    zero = torch.zeros(4, 10)
+    for _ in range(settle + 5):
+        env.step(zero)
+    torch.testing.assert_close(env.ep_settled_steps, torch.full((4,), 6.0))
+    assert (env.ep_settled_err <= env.ep_speed_err).all()
+    env._sample(torch.arange(4))  # a new command restarts the settling clock
+    assert (env.cmd_age == 0).all()
+
+
 def test_reward_terms_on_constructed_states() -> None:
     still = constructed_state(foot_vel=(0.0, 0.0), swing=(0.0, 0.0))
     slide = constructed_state(foot_vel=(0.5, 0.0), swing=(0.0, 0.0))
@@ -201,11 +216,22 @@ def test_curriculum_promotes_on_good_top_speed_episodes_only() -> None:
     ids = torch.arange(8)
     env.speed_cmd[:] = 1.4
     env.episode_length_buf[:] = env.max_episode_length
-    env.ep_speed_err[:] = 5.0 * env.max_episode_length  # bad tracking: no promotion
+    settled = env.max_episode_length - 80  # steps after the 2 s settle
+    env.ep_settled_steps[:] = settled
+    env.ep_settled_err[:] = 5.0 * settled  # bad tracking: no promotion
     for _ in range(20):
         env._log_episode_end(ids, {})
     assert env.speed_max == 1.5
-    env.ep_speed_err[:] = 0.1 * env.max_episode_length  # good tracking near the top
+    env.ep_settled_steps[:] = 0  # no settled step at all: no evidence either way
+    env.ep_settled_err[:] = 0.0
+    for _ in range(20):
+        env._log_episode_end(ids, {})
+    assert env.speed_max == 1.5
+    # a slow start (large whole-episode error) does not block a promotion: the settled error
+    # is what counts
+    env.ep_speed_err[:] = 5.0 * env.max_episode_length
+    env.ep_settled_steps[:] = settled
+    env.ep_settled_err[:] = 0.1 * settled  # good tracking near the top
     calls = 0
     while env.speed_max == 1.5 and calls < 50:
         env._log_episode_end(ids, {})

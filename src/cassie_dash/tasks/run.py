@@ -75,6 +75,10 @@ class RunTaskConfig(EnvConfig):
     """Increase of the top speed per promotion [m/s]."""
     curriculum_error: float = 0.35
     """Promote when the mean speed error of episodes near the top speed is below this [m/s]."""
+    curriculum_settle_s: float = 2.0
+    """Promotion judges the speed error only once a command has been held this long, as the
+    evaluation does: episodes start slower than their command and commands change mid-episode,
+    and the ramp to a higher command alone would keep the whole-episode error high [s]."""
     curriculum_band: float = 0.75
     """Width of the top band [v_max - band, v_max] whose episodes judge promotion [m/s]."""
     frontier_prob: float = 0.3
@@ -168,6 +172,9 @@ class RunTask(CassieEnv):
         self.swing = torch.zeros(n, 2, device=dev)
         self.ep_speed_err = torch.zeros(n, device=dev)
         self.ep_speed = torch.zeros(n, device=dev)
+        self.cmd_age = torch.zeros(n, dtype=torch.long, device=dev)  # steps since the command
+        self.ep_settled_err = torch.zeros(n, device=dev)  # error summed over settled steps
+        self.ep_settled_steps = torch.zeros(n, device=dev)
         self.foot_ref = nominal_foot_quat(self.sim.model).to(dev)
         self.curriculum_score = 0.0
 
@@ -190,6 +197,7 @@ class RunTask(CassieEnv):
             return
         c = self.cfg
         n = int(ids.numel())
+        self.cmd_age[ids] = 0
         lo = c.speed_range[0]
         speed = lo + (self.speed_max - lo) * self._rand(n)
         band_lo = max(lo, self.speed_max - c.curriculum_band)
@@ -217,6 +225,8 @@ class RunTask(CassieEnv):
         self.phase[ids] = self._rand(int(ids.numel()))
         self.ep_speed_err[ids] = 0.0
         self.ep_speed[ids] = 0.0
+        self.ep_settled_err[ids] = 0.0
+        self.ep_settled_steps[ids] = 0.0
         self._update_swing()
 
     def _update_swing(self) -> None:
@@ -257,6 +267,10 @@ class RunTask(CassieEnv):
         err = (st.base_vel_h[:, 0] - self.speed_cmd).abs()
         self.ep_speed_err += err
         self.ep_speed += st.base_vel_h[:, 0]
+        self.cmd_age += 1
+        settled = (self.cmd_age * self.policy_dt >= self.cfg.curriculum_settle_s).float()
+        self.ep_settled_err += err * settled
+        self.ep_settled_steps += settled
         log["/metrics/speed_error"] = err.mean()
         log["/metrics/forward_speed"] = st.base_vel_h[:, 0].mean()
         log["/metrics/speed_max"] = torch.tensor(self.speed_max)
@@ -275,10 +289,16 @@ class RunTask(CassieEnv):
         steps = self.episode_length_buf[ids].clamp(min=1).float()
         err = self.ep_speed_err[ids] / steps
         log["/metrics/episode_speed_error"] = err.mean()
+        n_set = self.ep_settled_steps[ids]
+        measured = n_set > 0
+        if bool(measured.any()):
+            settled_err = self.ep_settled_err[ids][measured] / n_set[measured]
+            log["/metrics/episode_settled_speed_error"] = settled_err.mean()
         c = self.cfg
         if not c.curriculum or self.fixed_commands is not None:
             return
-        top = self.speed_cmd[ids] > self.speed_max - c.curriculum_band
+        err = self.ep_settled_err[ids] / n_set.clamp(min=1.0)
+        top = (self.speed_cmd[ids] > self.speed_max - c.curriculum_band) & measured
         full = self.episode_length_buf[ids] >= self.max_episode_length
         if bool(top.any()):
             good = ((err[top] < c.curriculum_error) & full[top]).float()
