@@ -26,8 +26,10 @@ class DashConfig:
 
     speed: float = 4.0
     """Target speed command [m/s], in (0, 5] (the running policy's training range)."""
-    stop: str = "apex-neg"
-    """Stop strategy: 'immediate', 'apex' or 'apex-neg'."""
+    stop: str = "apex"
+    """Stop strategy: 'immediate', 'apex' or 'apex-neg'. Default 'apex': the best of the three
+    in the stop study of the shipped policies (docs/RESULTS.md: 18/25 vs 10/25 for 'apex-neg',
+    the paper's best, and 11/25 for 'immediate' at 3 m/s)."""
     schedule: str = "hand"
     """Gait schedule: 'hand', 'optimized' or a schedule JSON file."""
     distance: float = 100.0
