@@ -58,6 +58,8 @@ def test_bad_config_values() -> None:
         RunTaskConfig(freq_range=(-1.0, 2.0))
     with pytest.raises(ValueError, match="num_envs"):
         RunTaskConfig(num_envs=0)
+    with pytest.raises(ValueError, match="curriculum_settle_s=-1"):
+        RunTaskConfig(curriculum_settle_s=-1.0)
     with pytest.raises(ValueError, match="unknown reward term"):
         RunTask(RunTaskConfig(num_envs=1, nthread=1, weights={"speed": TermWeight(1.0, 1.0)}))
 

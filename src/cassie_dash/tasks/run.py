@@ -117,6 +117,12 @@ class RunTaskConfig(EnvConfig):
             v = getattr(self, name)
             if not (0.0 <= v <= (1.0 if name.endswith("prob") else 2.0)):
                 raise ValueError(f"RunTaskConfig.{name}={v}: out of range")
+        episode_s = self.episode_steps * self.substeps * self.model.timestep
+        if not 0.0 <= self.curriculum_settle_s <= episode_s:
+            raise ValueError(
+                f"RunTaskConfig.curriculum_settle_s={self.curriculum_settle_s}: allowed range "
+                f"[0, episode length {episode_s:g} s]"
+            )
         if self.kappa <= 0:
             raise ValueError(f"RunTaskConfig.kappa={self.kappa}: must be > 0")
 
