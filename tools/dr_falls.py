@@ -1,0 +1,45 @@
+"""Diagnostic: which randomized parameters go with falls at one speed command.
+
+Usage: python tools/dr_falls.py POLICY N_WORLDS SPEED. Prints the fall fraction, the fall times
+and every randomized parameter whose correlation with falling exceeds 0.3 in magnitude.
+"""
+
+import sys
+
+import torch
+
+from cassie_dash.analysis.rollout import eval_config, rollout
+from cassie_dash.gait.schedule import HandTuned
+from cassie_dash.learn.policy import Policy
+from cassie_dash.model.mjcf import ModelConfig
+from cassie_dash.tasks.run import RunTask
+
+
+def main(policy_path: str, n: int, speed: float) -> None:
+    policy = Policy.load(policy_path)
+    cfg = eval_config(n, dr=True, seed=5, nthread=1, substeps=50, model=ModelConfig())
+    env = RunTask(cfg)
+    cmd = torch.full((n,), speed)
+    ratio, freq = HandTuned()(cmd)
+    tr = rollout(policy, env, cmd, ratio, freq, round(13 / env.policy_dt), ramp_s=2.0)
+    fell = tr.fell.float()
+    t_fall = tr.alive.float().sum(0) * env.policy_dt
+    print(f"fell {fell.mean().item():.2f}")
+    print(
+        "fall times [s]",
+        sorted(round(t, 1) for t, f in zip(t_fall.tolist(), fell.tolist(), strict=True) if f),
+    )
+    # no auto-reset in a rollout: env.params still hold the parameters each world ran with
+    for name, value in env.params.items():
+        x = value.reshape(n, -1).float()
+        for j in range(x.shape[1]):
+            c = torch.corrcoef(torch.stack([x[:, j], fell]))[0, 1].item()
+            if abs(c) > 0.3:
+                print(
+                    f"{name}[{j}] corr {c:+.2f}  fell mean {x[fell > 0, j].mean():.3f}"
+                    f"  ok mean {x[fell == 0, j].mean():.3f}"
+                )
+
+
+if __name__ == "__main__":
+    main(sys.argv[1], int(sys.argv[2]), float(sys.argv[3]))
