@@ -243,3 +243,7 @@ def test_curriculum_promotes_on_good_top_speed_episodes_only() -> None:
     env2 = RunTask(RunTaskConfig(num_envs=1, nthread=1))
     env2.load_task_state(state)
     assert env2.speed_max == 1.75
+    # a higher configured start raises a resumed level (never lowers it)
+    env3 = RunTask(RunTaskConfig(num_envs=1, nthread=1, curriculum_start=4.0))
+    env3.load_task_state(state)
+    assert env3.speed_max == 4.0 and env3.curriculum_score == 0.0

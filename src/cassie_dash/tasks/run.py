@@ -72,7 +72,9 @@ class RunTaskConfig(EnvConfig):
     curriculum: bool = True
     """Grow the top of the speed range as tracking improves (starts at `curriculum_start`)."""
     curriculum_start: float = 1.5
-    """Initial top command speed under the curriculum [m/s]."""
+    """Initial top command speed under the curriculum [m/s]; on a resume the checkpoint's
+    level is kept unless this is higher (`--task.curriculum-start 5` opens the whole range to
+    a resumed run whose promotions have stalled)."""
     curriculum_step: float = 0.25
     """Increase of the top speed per promotion [m/s]."""
     curriculum_error: float = 0.35
@@ -290,8 +292,10 @@ class RunTask(CassieEnv):
 
     def load_task_state(self, state: dict) -> None:
         """Restore `task_state()` after a resume."""
-        self.speed_max = float(state.get("speed_max", self.speed_max))
-        self.curriculum_score = float(state.get("curriculum_score", 0.0))
+        saved = float(state.get("speed_max", self.speed_max))
+        floor = min(self.cfg.curriculum_start, self.cfg.speed_range[1])
+        self.speed_max = max(saved, floor) if self.cfg.curriculum else self.speed_max
+        self.curriculum_score = float(state.get("curriculum_score", 0.0)) if saved >= floor else 0.0
 
     def _log_episode_end(self, ids: torch.Tensor, log: dict) -> None:
         steps = self.episode_length_buf[ids].clamp(min=1).float()
