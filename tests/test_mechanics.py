@@ -17,11 +17,12 @@ from cassie_dash.analysis.events import (
     debounce,
     hysteresis,
     saturation,
+    torque_available,
     world_metrics,
 )
 from cassie_dash.analysis.mechanics import aggregate
 from cassie_dash.commands.analysis import mechanics_main, search_main
-from cassie_dash.model.constants import JOINT_TORQUE_LIMIT, MOTOR_NAMES
+from cassie_dash.model.constants import JOINT_TORQUE_LIMIT, MOTOR_NAMES, NOLOAD_SPEED_JOINT
 
 DT = 0.005
 STRIDE, CONTACT, OFFSET, LENGTH = 100, 30, 50, 2.0  # samples, samples, samples, m
@@ -133,6 +134,21 @@ def test_saturation_fraction_and_top_motor() -> None:
     per["saturation"] = np.zeros_like(sat)
     agg = aggregate(np.array([3.0, 3.0]), per, np.array([3.0]))
     assert agg["top_saturating"][0] == "" and agg["top_saturation"][0] == 0.0
+
+
+def test_speed_dependent_saturation_motoring_only() -> None:
+    lim, w0 = np.asarray(JOINT_TORQUE_LIMIT), NOLOAD_SPEED_JOINT
+    w = np.zeros((3, 1, 10))
+    w[:, 0, 3] = 0.75 * w0[3]  # knee at 3/4 of its no-load speed: motoring limit = lim / 2
+    tau = np.zeros((3, 1, 10))
+    tau[0, 0, 3] = 0.5 * lim[3]  # motoring at the reduced limit
+    tau[1, 0, 3] = -0.5 * lim[3]  # braking: the full limit is available
+    tau[2, 0, 3] = 0.4 * lim[3]  # motoring below the limit
+    avail = torque_available(tau, w)
+    np.testing.assert_allclose(avail[:, 0, 3], [0.5 * lim[3], lim[3], 0.5 * lim[3]])
+    alive = np.ones((3, 1), dtype=bool)
+    np.testing.assert_allclose(saturation(tau, alive, 0.98, w)[0, 3], 1 / 3)
+    np.testing.assert_allclose(saturation(tau, alive, 0.98)[0, 3], 0.0)  # static: never
 
 
 class FakePolicy:

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cassie_dash.model.constants import JOINT_TORQUE_LIMIT, TOTAL_MASS
+from cassie_dash.model.constants import JOINT_TORQUE_LIMIT, NOLOAD_SPEED_JOINT, TOTAL_MASS
 
 WEIGHT = TOTAL_MASS * 9.81
 """Body weight [N]."""
@@ -163,8 +163,24 @@ def world_metrics(c, fz, x, start: int, dt: float, tol: float, weight: float = W
     }
 
 
-def saturation(torque: np.ndarray, alive: np.ndarray, frac: float) -> np.ndarray:
-    """(T, N, 10) torques, (T, N) alive -> (N, 10) fraction of alive samples at the limit."""
-    at = np.abs(torque) >= frac * np.asarray(JOINT_TORQUE_LIMIT)
+def torque_available(torque: np.ndarray, motor_vel: np.ndarray) -> np.ndarray:
+    """(..., 10) joint-side torque limit at the given speeds, as the model's DC-motor drive
+    delivers it: motoring (torque and speed of one sign) 2 tmax (1 - |w| / w0) capped at tmax
+    and floored at 0; braking the full tmax (`model/mjcf.py`)."""
+    tmax = np.asarray(JOINT_TORQUE_LIMIT)
+    motoring = np.clip(2.0 * tmax * (1.0 - np.abs(motor_vel) / NOLOAD_SPEED_JOINT), 0.0, tmax)
+    return np.where(torque * motor_vel > 0.0, motoring, tmax)
+
+
+def saturation(
+    torque: np.ndarray, alive: np.ndarray, frac: float, motor_vel: np.ndarray | None = None
+) -> np.ndarray:
+    """(T, N, 10) torques, (T, N) alive -> (N, 10) fraction of alive samples at the limit:
+    the static limit, or with `motor_vel` (T, N, 10) the speed-dependent one."""
+    if motor_vel is None:
+        lim = np.asarray(JOINT_TORQUE_LIMIT)
+    else:
+        lim = torque_available(torque, motor_vel)
+    at = np.abs(torque) >= frac * lim
     a = np.asarray(alive, dtype=float)[..., None]
     return (at * a).sum(0) / np.maximum(a.sum(0), 1.0)

@@ -49,7 +49,8 @@ class MechanicsConfig:
     hold: int = 5
     """Records per policy step (5: forces every 5 ms)."""
     saturation: float = 0.98
-    """A joint is at its torque limit when |tau| >= this fraction of the limit."""
+    """A joint is at its torque limit when |tau| >= this fraction of the limit (the
+    speed-dependent limit of the DC-motor drive: `events.torque_available`)."""
     max_worlds: int = 256
     """Most worlds per batch."""
     nthread: int = 2
@@ -98,7 +99,9 @@ def trace_metrics(tr: Trace, start: int, cfg: MechanicsConfig) -> dict[str, np.n
     alive = tr.alive.numpy()[start:]
     vx = tr.base_vel[start:, :, 0].numpy()
     out["mean_speed"] = (vx * alive).sum(0) / np.maximum(alive.sum(0), 1)
-    out["saturation"] = saturation(tr.torque.numpy()[start:], alive, cfg.saturation)
+    out["saturation"] = saturation(
+        tr.torque.numpy()[start:], alive, cfg.saturation, tr.motor_vel.numpy()[start:]
+    )
     out["fell"] = tr.fell.numpy()
     return out
 
