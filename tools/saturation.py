@@ -34,8 +34,8 @@ def main(policy_path: str, speeds: list[float]) -> None:
     limited = saturation(tau, alive, 0.98, w)
     peak = np.abs(w).max(0) / NOLOAD_SPEED_JOINT
     print("motor".ljust(16), *(f"{v:>5g} m/s static / speed / peak w" for v in speeds))
+    cols = [slice(2 * i, 2 * i + 2) for i in range(len(speeds))]  # the two worlds per speed
     for j, name in enumerate(MOTOR_NAMES):
-        cols = [slice(2 * i, 2 * i + 2) for i in range(len(speeds))]
         cells = [
             f"{static[c, j].mean():>10.3f} {limited[c, j].mean():.3f} {peak[c, j].max():.2f}"
             for c in cols
