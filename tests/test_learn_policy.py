@@ -91,3 +91,30 @@ def test_onnx_matches_eager_for_100_steps(tmp_path: Path, layers: int) -> None:
     # batch size is dynamic
     single = OnnxPolicy(path)
     assert single.act(np.zeros((1, OBS), np.float32)).shape == (1, ACT)
+
+
+def test_action_bound_travels_with_the_policy(tmp_path: Path) -> None:
+    """The training clip is part of the policy: eager, reloaded and ONNX all clamp to it, and a
+    folder without it in the arch takes it from the training config in meta.json."""
+    free = random_policy()
+    obs = torch.randn(64, OBS) * 5.0
+    raw = free.act(obs)
+    clip = float(raw.abs().quantile(0.5))  # half of the raw means lie beyond it
+    bounded = random_policy()
+    bounded.net.arch["action_clip"] = clip
+    got = bounded.act(obs)
+    torch.testing.assert_close(got, raw.clamp(-clip, clip), rtol=0, atol=0)
+    assert float(got.abs().max()) <= clip < float(raw.abs().max())
+    loaded = Policy.load(bounded.save(tmp_path / "pol"))
+    assert loaded.net.arch["action_clip"] == clip
+    onnx = OnnxPolicy(export_onnx(bounded, tmp_path / "p.onnx")).act(obs.numpy())
+    assert float(np.abs(onnx).max()) <= clip + 1e-6
+    # an older folder: no bound in the arch, the config's env.action_clip applies
+    old = random_policy()
+    old.meta["config"] = {"env": {"action_clip": clip}}
+    out = old.save(tmp_path / "old")
+    blob = torch.load(out / "policy.pt", weights_only=True)
+    del blob["arch"]["action_clip"]
+    torch.save(blob, out / "policy.pt")
+    reloaded = Policy.load(out)
+    torch.testing.assert_close(reloaded.act(obs), raw.clamp(-clip, clip), rtol=0, atol=0)

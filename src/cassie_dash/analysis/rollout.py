@@ -16,7 +16,7 @@ from rich.progress import Progress
 
 from cassie_dash.model.constants import TOTAL_MASS
 from cassie_dash.sim.randomize import RandomizationConfig
-from cassie_dash.tasks.env import NoiseConfig
+from cassie_dash.tasks.env import ACTION_CLIP_MAX, NoiseConfig
 from cassie_dash.tasks.run import RunTask, RunTaskConfig
 
 
@@ -51,13 +51,14 @@ class Trace:
 
 def eval_config(n: int, dr: bool = False, seed: int = 0, **overrides) -> RunTaskConfig:
     """A running-task config for measurement: no noise, no curriculum, no time limit;
-    randomization only if `dr`."""
+    randomization only if `dr`; the widest action clip (the policy applies its own)."""
     cfg = RunTaskConfig(
         num_envs=n,
         seed=seed,
         episode_steps=10_000_000,
         curriculum=False,
         init_speed_prob=0.0,
+        action_clip=ACTION_CLIP_MAX,
         randomization=RandomizationConfig(enabled=dr),
         noise=NoiseConfig(enabled=dr),
     )

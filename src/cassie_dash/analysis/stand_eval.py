@@ -14,7 +14,7 @@ import torch
 
 from cassie_dash.analysis.rollout import ActorPolicy
 from cassie_dash.sim.randomize import RandomizationConfig
-from cassie_dash.tasks.env import NoiseConfig
+from cassie_dash.tasks.env import ACTION_CLIP_MAX, NoiseConfig
 from cassie_dash.tasks.stand import StandTask, StandTaskConfig
 
 
@@ -38,6 +38,7 @@ def _cfg(n: int, dr: bool, seed: int) -> StandTaskConfig:
         num_envs=n,
         seed=seed,
         episode_steps=10_000_000,
+        action_clip=ACTION_CLIP_MAX,  # the policy applies its own bound
         randomization=RandomizationConfig(enabled=dr),
         noise=NoiseConfig(enabled=dr),
     )

@@ -40,7 +40,7 @@ class _StepGraph(nn.Module):
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         x = obs if self.fold else self.net.normalize(obs)
         out, (h, c) = self.net.lstm(x.unsqueeze(0), (h_in, c_in))
-        return self.net.head(out.squeeze(0)), h, c
+        return self.net.bound(self.net.head(out.squeeze(0))), h, c
 
 
 @torch.no_grad()

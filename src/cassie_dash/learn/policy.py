@@ -32,7 +32,12 @@ ObsLayout = Sequence[tuple[str, int]] | Mapping[str, int]
 
 
 class PolicyNet(nn.Module):
-    """normalize -> LSTM -> MLP head -> mean action; one step at a time."""
+    """normalize -> LSTM -> MLP head -> mean action, clamped to the training bound; one step
+    at a time.
+
+    The bound (``action_clip``, the task's clip of PD-target offsets during training) belongs
+    to the policy, not to whichever environment runs it: raw means beyond it never had an
+    effect in training, so deployment must clip the same way (ONNX included)."""
 
     def __init__(
         self,
@@ -43,8 +48,10 @@ class PolicyNet(nn.Module):
         hidden_dims: Sequence[int] = (128, 128),
         activation: str = "elu",
         norm_eps: float = NORM_EPS,
+        action_clip: float | None = None,
     ) -> None:
-        """Build an actor with the same layer layout as rsl_rl's ``RNNModel``."""
+        """Build an actor with the same layer layout as rsl_rl's ``RNNModel``; ``action_clip``
+        None means unbounded."""
         super().__init__()
         self.arch = {
             "obs_dim": int(obs_dim),
@@ -54,6 +61,7 @@ class PolicyNet(nn.Module):
             "hidden_dims": [int(d) for d in hidden_dims],
             "activation": str(activation),
             "norm_eps": float(norm_eps),
+            "action_clip": None if action_clip is None else float(action_clip),
         }
         self.norm_eps = float(norm_eps)
         self.register_buffer("obs_mean", torch.zeros(obs_dim))
@@ -85,7 +93,12 @@ class PolicyNet(nn.Module):
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """One step: ``obs (N, D), h/c (L, N, H) -> actions (N, A), h, c``."""
         out, (h, c) = self.lstm(self.normalize(obs).unsqueeze(0), (h, c))
-        return self.head(out.squeeze(0)), h, c
+        return self.bound(self.head(out.squeeze(0))), h, c
+
+    def bound(self, actions: torch.Tensor) -> torch.Tensor:
+        """Clamp to ``action_clip`` (if set)."""
+        clip = self.arch["action_clip"]
+        return actions if clip is None else actions.clamp(-clip, clip)
 
     def zero_state(self, n: int) -> tuple[torch.Tensor, torch.Tensor]:
         """Zero LSTM state for ``n`` worlds."""
@@ -94,7 +107,12 @@ class PolicyNet(nn.Module):
         return torch.zeros(shape, device=p.device), torch.zeros(shape, device=p.device)
 
     @classmethod
-    def from_rsl_actor(cls, state: Mapping[str, torch.Tensor], activation: str) -> PolicyNet:
+    def from_rsl_actor(
+        cls,
+        state: Mapping[str, torch.Tensor],
+        activation: str,
+        action_clip: float | None = None,
+    ) -> PolicyNet:
         """Build from an rsl_rl ``RNNModel`` (LSTM + Gaussian) actor state dict."""
         if "rnn.rnn.weight_ih_l0" not in state:
             raise ValueError("actor state dict has no LSTM (rnn.rnn.weight_ih_l0)")
@@ -107,7 +125,7 @@ class PolicyNet(nn.Module):
             if k.startswith("mlp.") and "weight" in k
         )
         dims = [w.shape[0] for _, w in mlp]
-        net = cls(obs_dim, dims[-1], hidden, layers, dims[:-1], activation)
+        net = cls(obs_dim, dims[-1], hidden, layers, dims[:-1], activation, NORM_EPS, action_clip)
         new = {
             f"lstm.{k[len('rnn.rnn.') :]}": v for k, v in state.items() if k.startswith("rnn.rnn.")
         }
@@ -272,10 +290,14 @@ class Policy:
             net.load_state_dict(data["state_dict"])
             meta_path = path.with_name(META_FILE)
             meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {}
+            # folders written before the bound was part of the arch: the training config's
+            clip = arch.get("action_clip", training_action_clip(meta.get("config", {})))
+            net.arch["action_clip"] = None if clip is None else float(clip)
         elif fmt == CHECKPOINT_FORMAT:
             config = json.loads(data["config_json"])
             activation = config.get("ppo", {}).get("activation", "elu")
-            net = PolicyNet.from_rsl_actor(data["actor_state_dict"], activation)
+            clip = training_action_clip(config)
+            net = PolicyNet.from_rsl_actor(data["actor_state_dict"], activation, clip)
             meta = meta_from_checkpoint(data, net)
         else:
             raise ValueError(
@@ -287,6 +309,12 @@ class Policy:
                 f"policy {path} takes {net.obs_dim} observations, the caller has {obs_dim}"
             )
         return cls(net.to(device), meta)
+
+
+def training_action_clip(config: Mapping[str, Any]) -> float | None:
+    """The action clip of the task a policy was trained on (``config["env"]``), if recorded."""
+    clip = config.get("env", {}).get("action_clip") if isinstance(config, Mapping) else None
+    return None if clip is None else float(clip)
 
 
 def check_obs_dim(meta: Mapping[str, Any], obs_dim: int, path: str | Path) -> None:

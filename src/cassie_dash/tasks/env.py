@@ -47,6 +47,11 @@ class NoiseConfig:
     """Motor and passive joint velocities [rad/s]."""
 
 
+ACTION_CLIP_MAX = 3.2
+"""Largest allowed action clip [rad]; evaluation envs use it and leave the bound to the
+policy (`learn.policy.PolicyNet`), which carries the clip it was trained with."""
+
+
 @dataclass(frozen=True)
 class EnvConfig:
     """What every Cassie task shares: worlds, timing, actions, noise, terminations."""
@@ -82,7 +87,7 @@ class EnvConfig:
             "nthread": (self.nthread, 1, 1024),
             "substeps": (self.substeps, 1, 1000),
             "episode_steps": (self.episode_steps, 1, 10_000_000),
-            "action_clip": (self.action_clip, 1e-6, 3.2),
+            "action_clip": (self.action_clip, 1e-6, ACTION_CLIP_MAX),
             "min_height": (self.min_height, 0.0, 1.0),
             "max_tilt_deg": (self.max_tilt_deg, 1.0, 90.0),
         }
