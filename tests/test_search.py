@@ -128,6 +128,7 @@ def test_window_costs_by_hand() -> None:
         foot_force=torch.zeros(t_steps, n, 2, 3),
         torque=(0.5 * lim).expand(t_steps, n, 10).clone(),
         motor_vel=w.expand(t_steps, n, 10).clone(),
+        action=torch.zeros(t_steps, n, 10),
         phase=z[..., 0],
         speed_cmd=z[..., 0],
         alive=torch.ones(t_steps, n, dtype=torch.bool),

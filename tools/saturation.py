@@ -3,8 +3,8 @@
 Usage: python tools/saturation.py POLICY SPEEDS (e.g. `policies/run 1,3,4,5`). Two worlds per
 speed, hand-tuned schedule, 2 kHz physics, 2 s command ramp, 5 s analysed after 3 s. Prints
 per motor the fraction of samples at >= 98 % of the static limit and of the drive's
-speed-dependent limit (`analysis.events.torque_available`), and the peak |speed| / no-load
-speed.
+speed-dependent limit (`analysis.events.torque_available`), the peak |speed| / no-load
+speed, and the fraction of samples whose action (PD-target offset) is at the policy's bound.
 """
 
 import sys
@@ -33,14 +33,18 @@ def main(policy_path: str, speeds: list[float]) -> None:
     static = saturation(tau, alive, 0.98)
     limited = saturation(tau, alive, 0.98, w)
     peak = np.abs(w).max(0) / NOLOAD_SPEED_JOINT
-    print("motor".ljust(16), *(f"{v:>5g} m/s static / speed / peak w" for v in speeds))
+    clip = policy.net.arch["action_clip"] or float("inf")
+    bound = (np.abs(tr.action[120:].numpy()) >= 0.99 * clip).mean(0)  # (N, 10)
+    print(f"action bound {clip:g} rad")
+    print("motor".ljust(16), *(f"{v:>5g} m/s static / speed / peak w / bound" for v in speeds))
     cols = [slice(2 * i, 2 * i + 2) for i in range(len(speeds))]  # the two worlds per speed
     for j, name in enumerate(MOTOR_NAMES):
         cells = [
             f"{static[c, j].mean():>10.3f} {limited[c, j].mean():.3f} {peak[c, j].max():.2f}"
+            f" {bound[c, j].mean():.2f}"
             for c in cols
         ]
-        print(name.ljust(16), *(c.ljust(30) for c in cells))
+        print(name.ljust(16), *(c.ljust(38) for c in cells))
     print("fell:", tr.fell.tolist())
 
 

@@ -38,6 +38,7 @@ class Trace:
     foot_force: torch.Tensor  # (T, N, 2, 3)
     torque: torch.Tensor  # (T, N, 10) joint side
     motor_vel: torch.Tensor  # (T, N, 10)
+    action: torch.Tensor  # (T, N, 10) PD-target offsets the env applied (after its clip)
     phase: torch.Tensor  # (T, N)
     speed_cmd: torch.Tensor  # (T, N)
     alive: torch.Tensor  # (T, N) bool: not fallen at that step
@@ -110,6 +111,7 @@ def rollout(
             recs["foot_force"].append(st.foot_force.clone())
             recs["torque"].append(st.torque.clone())
             recs["motor_vel"].append(st.motor_vel.clone())
+            recs["action"].append(env.action.clone())
             recs["phase"].append(env.phase.clone())
             recs["speed_cmd"].append(env.speed_cmd.clone())
             recs["alive"].append(alive.clone())
