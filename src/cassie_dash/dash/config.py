@@ -43,8 +43,10 @@ class DashConfig:
     """Stage 2: duration of the linear speed-command ramp 0 -> speed [s]."""
     decel_s: float = 2.0
     """Stage 4: duration of the linear ramp speed -> 0 after the finish line [s]."""
-    settle_s: float = 1.0
-    """Stage 4: stepping in place at 0 m/s after the ramp, before the stop signal [s]."""
+    settle_s: float = 3.0
+    """Stage 4: stepping in place at 0 m/s after the ramp, before the stop signal [s] (3 s:
+    the standing policy catches the shipped gait more often once it has settled; the stop
+    study in docs/RESULTS.md)."""
     neg_speed: float = -0.2
     """'apex-neg': speed command while waiting for the apex [m/s], in [-1, 0]."""
     neg_min_s: float = 0.5
