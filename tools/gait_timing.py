@@ -1,0 +1,51 @@
+"""Diagnostic: does the policy's contact timing follow the clock it is given?
+
+Usage: python tools/gait_timing.py POLICY SPEEDS (e.g. `policies/run 3,4,5`). Two worlds per
+speed, hand-tuned schedule, 2 kHz physics, 2 s command ramp, 5 s analysed after 3 s. Prints per
+speed the clock's stride frequency and duty factor (1 - swing ratio) next to the ones the feet
+show (touchdowns of > 50 N per second, loaded fraction), the mean foot force inside and outside
+the clock's swing windows, and the fraction of steps with both feet unloaded (< 5 N).
+"""
+
+import sys
+
+import torch
+
+from cassie_dash.analysis.rollout import eval_config, rollout
+from cassie_dash.gait import clock
+from cassie_dash.gait.schedule import HandTuned
+from cassie_dash.learn.policy import Policy
+from cassie_dash.model.mjcf import ModelConfig
+from cassie_dash.tasks.run import RunTask
+
+
+def main(policy_path: str, speeds: list[float]) -> None:
+    torch.set_num_threads(1)
+    policy = Policy.load(policy_path)
+    cmd = torch.tensor(speeds).repeat_interleave(2)
+    env = RunTask(eval_config(len(cmd), nthread=1, model=ModelConfig()))
+    ratio, freq = HandTuned()(cmd)
+    tr = rollout(policy, env, cmd, ratio, freq, 320, ramp_s=2.0)
+    swing = clock.swing_indicator(clock.foot_phases(tr.phase[120:]), ratio[None, :, None], 100.0)
+    force = tr.foot_force[120:].norm(dim=-1)  # (T, N, 2)
+    loaded = force > 50.0
+    touchdowns = (loaded[1:] & ~loaded[:-1]).float().sum(0)  # (N, 2)
+    seconds = force.shape[0] * tr.dt
+    print("speed  clock f / duty   feet f / duty   F swing / stance [N]   aerial   mean v")
+    for i, v in enumerate(speeds):
+        c = slice(2 * i, 2 * i + 2)
+        s, f = swing[:, c], force[:, c]
+        f_swing = float((s * f).sum() / s.sum())
+        f_stance = float(((1 - s) * f).sum() / (1 - s).sum())
+        aerial = float((f.max(-1).values < 5.0).float().mean())
+        print(
+            f"{v:5g}  {freq[2 * i]:.2f} Hz / {1 - ratio[2 * i]:.2f}   "
+            f"{touchdowns[c].mean() / seconds:.2f} Hz / {loaded[:, c].float().mean():.2f}   "
+            f"{f_swing:7.0f} / {f_stance:4.0f}            {aerial:.3f}    "
+            f"{tr.base_vel[120:, c, 0].mean():.2f}"
+        )
+    print("fell:", tr.fell.tolist())
+
+
+if __name__ == "__main__":
+    main(sys.argv[1], [float(s) for s in sys.argv[2].split(",")])
