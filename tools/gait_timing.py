@@ -26,7 +26,8 @@ def main(policy_path: str, speeds: list[float]) -> None:
     env = RunTask(eval_config(len(cmd), nthread=1, model=ModelConfig()))
     ratio, freq = HandTuned()(cmd)
     tr = rollout(policy, env, cmd, ratio, freq, 320, ramp_s=2.0)
-    swing = clock.swing_indicator(clock.foot_phases(tr.phase[120:]), ratio[None, :, None], 100.0)
+    phases = clock.foot_phases(tr.phase[120:])
+    swing = clock.swing_indicator(phases, ratio[None, :, None], env.cfg.kappa)
     force = tr.foot_force[120:].norm(dim=-1)  # (T, N, 2)
     loaded = force > 50.0
     touchdowns = (loaded[1:] & ~loaded[:-1]).float().sum(0)  # (N, 2)

@@ -68,8 +68,9 @@ class EnvConfig:
     """Time limit [policy steps]; reaching it is a time-out, not a termination."""
     action_clip: float = 1.0
     """Bound on each action (PD target offset from neutral) [rad]. A policy keeps the bound it
-    was trained with (`learn.policy.PolicyNet`); the running campaign trains with 2 (at 1 the
-    hip-pitch PD cannot reach the motor's torque, docs/TRAINING.md session 6)."""
+    was trained with (`learn.policy.PolicyNet`); the running campaign trains with 3 (at 1 the
+    hip-pitch PD cannot reach the motor's torque, at 2 the outputs still sat at the bound;
+    docs/TRAINING.md sessions 6-7)."""
     min_height: float = 0.65
     """Fall: pelvis below this height [m]."""
     max_tilt_deg: float = 25.0
