@@ -114,6 +114,34 @@ def test_settled_speed_error_skips_the_first_seconds_of_each_command() -> None:
     assert (env.cmd_age == 0).all()
 
 
+def test_ramped_commands_move_linearly_to_their_target() -> None:
+    cfg = RunTaskConfig(
+        num_envs=6, nthread=1, curriculum=False, resample_prob=0.0, ramp_prob=1.0, ramp_s=(0.5, 1.0)
+    )
+    env = RunTask(cfg)
+    env.auto_reset = False
+    env.reset()
+    # a ramped reset starts the command at the start speed (the pelvis's initial velocity)
+    v0 = env.sim.read().qvel[:, 0:2].float().norm(dim=-1)  # along the start heading
+    torch.testing.assert_close(env.speed_cmd, v0, atol=1e-4, rtol=0)
+    start, target, steps = env.speed_cmd.clone(), env.speed_target.clone(), env.ramp_steps.clone()
+    assert ((steps >= 0.5 / env.policy_dt - 1) & (steps <= 1.0 / env.policy_dt + 1)).all()
+    zero = torch.zeros(6, 10)
+    for k in range(1, int(steps.max()) + 3):
+        env.step(zero)
+        for i in range(6):  # oracle: a plain linear ramp per world, held at the target
+            frac = min(k / float(steps[i]), 1.0)
+            want = float(start[i] + (target[i] - start[i]) * frac)
+            assert abs(float(env.speed_cmd[i]) - want) < 1e-4
+    assert torch.equal(env.speed_cmd, target)
+    # no ramps: a new command arrives at once
+    env2 = RunTask(replace(cfg, ramp_prob=0.0))
+    env2._sample(torch.arange(6))
+    assert torch.equal(env2.speed_cmd, env2.speed_target)
+    with pytest.raises(ValueError, match="ramp_s"):
+        RunTaskConfig(ramp_s=(2.0, 1.0))
+
+
 def test_reward_terms_on_constructed_states() -> None:
     still = constructed_state(foot_vel=(0.0, 0.0), swing=(0.0, 0.0))
     slide = constructed_state(foot_vel=(0.5, 0.0), swing=(0.0, 0.0))

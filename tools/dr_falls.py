@@ -1,6 +1,7 @@
 """Diagnostic: which randomized parameters go with falls at one speed command.
 
-Usage: python tools/dr_falls.py POLICY N_WORLDS SPEED. Prints the fall fraction, the fall times
+Usage: python tools/dr_falls.py POLICY N_WORLDS SPEED [SEED [RAMP_S [SECONDS]]] (defaults 5,
+2 s ramp from rest, 13 s). Prints the fall fraction, the fall times
 and every randomized parameter whose correlation with falling exceeds 0.3 in magnitude.
 """
 
@@ -15,13 +16,15 @@ from cassie_dash.model.mjcf import ModelConfig
 from cassie_dash.tasks.run import RunTask
 
 
-def main(policy_path: str, n: int, speed: float) -> None:
+def main(
+    policy_path: str, n: int, speed: float, seed: int = 5, ramp_s: float = 2.0, seconds: float = 13
+) -> None:
     policy = Policy.load(policy_path)
-    cfg = eval_config(n, dr=True, seed=5, nthread=1, substeps=50, model=ModelConfig())
+    cfg = eval_config(n, dr=True, seed=seed, nthread=1, substeps=50, model=ModelConfig())
     env = RunTask(cfg)
     cmd = torch.full((n,), speed)
     ratio, freq = HandTuned()(cmd)
-    tr = rollout(policy, env, cmd, ratio, freq, round(13 / env.policy_dt), ramp_s=2.0)
+    tr = rollout(policy, env, cmd, ratio, freq, round(seconds / env.policy_dt), ramp_s=ramp_s)
     fell = tr.fell.float()
     t_fall = tr.alive.float().sum(0) * env.policy_dt
     print(f"fell {fell.mean().item():.2f}")
@@ -42,4 +45,6 @@ def main(policy_path: str, n: int, speed: float) -> None:
 
 
 if __name__ == "__main__":
-    main(sys.argv[1], int(sys.argv[2]), float(sys.argv[3]))
+    a = sys.argv[1:]
+    extra = [f(x) for f, x in zip((int, float, float), a[3:], strict=False)]
+    main(a[0], int(a[1]), float(a[2]), *extra)

@@ -93,6 +93,13 @@ class RunTaskConfig(EnvConfig):
     zero_speed_prob: float = 0.1
     """Probability that a sampled speed command is exactly 0 (stepping in place: the dash
     starts and ends there, and U[0, v_max] alone rarely draws it once v_max grows) [-]."""
+    ramp_prob: float = 0.0
+    """Probability that a new speed command is reached by a linear ramp instead of a jump; a
+    ramped reset starts the command at the start speed. The evaluation and the dash ramp their
+    commands, and their randomized falls cluster at the end of the ramp (docs/TRAINING.md,
+    session 8) [-]."""
+    ramp_s: tuple[float, float] = (0.5, 3.0)
+    """Range of the ramp durations, drawn uniformly per command [s]."""
     weights: dict[str, TermWeight] = field(default_factory=default_run_weights)
     """Reward terms: weight and kernel scale per term name."""
 
@@ -114,6 +121,7 @@ class RunTaskConfig(EnvConfig):
             "init_speed_prob",
             "zero_speed_prob",
             "frontier_prob",
+            "ramp_prob",
             "curriculum_band",
         ):
             v = getattr(self, name)
@@ -125,6 +133,8 @@ class RunTaskConfig(EnvConfig):
                 f"RunTaskConfig.curriculum_settle_s={self.curriculum_settle_s}: allowed range "
                 f"[0, episode length {episode_s:g} s]"
             )
+        if not (0.0 < self.ramp_s[0] <= self.ramp_s[1] <= 30.0):
+            raise ValueError(f"RunTaskConfig.ramp_s={self.ramp_s}: need 0 < lo <= hi <= 30 s")
         if self.kappa <= 0:
             raise ValueError(f"RunTaskConfig.kappa={self.kappa}: must be > 0")
 
@@ -178,7 +188,10 @@ class RunTask(CassieEnv):
         self.phase = torch.zeros(n, device=dev)
         self.ratio = torch.zeros(n, device=dev)
         self.freq = torch.zeros(n, device=dev)
-        self.speed_cmd = torch.zeros(n, device=dev)
+        self.speed_cmd = torch.zeros(n, device=dev)  # the command the policy sees
+        self.speed_target = torch.zeros(n, device=dev)  # where a ramped command is heading
+        self.ramp_steps = torch.zeros(n, device=dev)  # ramp length of the current command
+        self.speed_rate = torch.zeros(n, device=dev)  # |change| per policy step (inf: a jump)
         self.swing = torch.zeros(n, 2, device=dev)
         self.ep_speed_err = torch.zeros(n, device=dev)
         self.ep_speed = torch.zeros(n, device=dev)
@@ -204,6 +217,7 @@ class RunTask(CassieEnv):
         if self.fixed_commands is not None:
             s, r, f = self.fixed_commands
             self.speed_cmd[ids], self.ratio[ids], self.freq[ids] = s[ids], r[ids], f[ids]
+            self.speed_target[ids], self.ramp_steps[ids] = s[ids], 0.0
             return
         c = self.cfg
         n = int(ids.numel())
@@ -216,7 +230,14 @@ class RunTask(CassieEnv):
         speed = torch.where(self._rand(n) < c.zero_speed_prob, torch.zeros_like(speed), speed)
         r0, f0 = self.schedule(speed)
         u = 2 * self._rand(n, 2) - 1
-        self.speed_cmd[ids] = speed
+        self.speed_target[ids] = speed
+        self.ramp_steps[ids] = 0.0
+        if c.ramp_prob > 0:  # (no draws otherwise: the random streams stay as they were)
+            ramp = self._rand(n) < c.ramp_prob
+            lo_s, hi_s = c.ramp_s
+            steps = ((lo_s + (hi_s - lo_s) * self._rand(n)) / self.policy_dt).clamp(min=1.0)
+            self.ramp_steps[ids] = torch.where(ramp, steps.round(), torch.zeros_like(steps))
+        self._start_ramp(ids, torch.where(self.ramp_steps[ids] > 0, self.speed_cmd[ids], speed))
         self.ratio[ids] = (r0 + c.ratio_offset * u[:, 0]).clamp(*c.ratio_range)
         self.freq[ids] = (f0 + c.freq_offset * u[:, 1]).clamp(*c.freq_range)
 
@@ -225,7 +246,9 @@ class RunTask(CassieEnv):
         qpos, qvel, yaw = self._perturbed_nominal(n)
         # some worlds start already moving forward at a fraction of their command
         moving = self._rand(n) < self.cfg.init_speed_prob
-        v0 = self.speed_cmd[ids] * self._rand(n) * moving
+        v0 = self.speed_target[ids] * self._rand(n) * moving
+        if self.fixed_commands is None:  # a ramped command starts at the start speed
+            self._start_ramp(ids, torch.where(self.ramp_steps[ids] > 0, v0, self.speed_cmd[ids]))
         qvel[:, 0] = v0 * torch.cos(yaw)
         qvel[:, 1] = v0 * torch.sin(yaw)
         return qpos, qvel
@@ -247,9 +270,19 @@ class RunTask(CassieEnv):
         self.phase = clock.advance(self.phase, self.freq, self.policy_dt)
         self._update_swing()
 
+    def _start_ramp(self, ids: torch.Tensor, start: torch.Tensor) -> None:
+        """Set worlds `ids`' command to `start`, moving to the target over its ramp steps."""
+        self.speed_cmd[ids] = start
+        gap = (self.speed_target[ids] - start).abs()
+        steps = self.ramp_steps[ids]
+        self.speed_rate[ids] = torch.where(steps > 0, gap / steps.clamp(min=1.0), torch.inf)
+
     def _resample(self) -> None:
         if self.fixed_commands is not None:
             return
+        # ramped commands move one step towards their target (a jump has already arrived)
+        step = (self.speed_target - self.speed_cmd).clamp(-self.speed_rate, self.speed_rate)
+        self.speed_cmd += step
         due = self._rand(self.num_envs) < self.cfg.resample_prob
         if bool(due.any()):
             self._sample(due.nonzero().squeeze(-1))
@@ -278,7 +311,8 @@ class RunTask(CassieEnv):
         self.ep_speed_err += err
         self.ep_speed += st.base_vel_h[:, 0]
         self.cmd_age += 1
-        settled = (self.cmd_age * self.policy_dt >= self.cfg.curriculum_settle_s).float()
+        held = (self.cmd_age - self.ramp_steps) * self.policy_dt  # since a ramp arrived
+        settled = (held >= self.cfg.curriculum_settle_s).float()
         self.ep_settled_err += err * settled
         self.ep_settled_steps += settled
         log["/metrics/speed_error"] = err.mean()
