@@ -26,11 +26,12 @@ class DashConfig:
 
     speed: float = 4.0
     """Target speed command [m/s], in (0, 5] (the running policy's training range)."""
-    stop: str = "immediate"
-    """Stop strategy: 'immediate', 'apex' or 'apex-neg'. Default 'immediate': the best of the
-    three in the stop study of the shipped policies at 4 m/s (docs/RESULTS.md: 25/25 vs 16/25
-    for 'apex' and 12/25 for 'apex-neg', the paper's best). Re-run `--study-stop` whenever a
-    policy changes: the ranking has changed with the policies before."""
+    stop: str = "apex"
+    """Stop strategy: 'immediate', 'apex' or 'apex-neg'. Default 'apex': the best of the three
+    in the stop study of the shipped policies (docs/RESULTS.md, session 8: 22/25 at 4 and at
+    5 m/s, vs 18/25 and 20/25 for 'immediate', 14/25 and 22/25 for 'apex-neg', the paper's
+    best). Re-run `--study-stop` whenever a policy changes: the ranking has changed with the
+    policies before."""
     schedule: str = "hand"
     """Gait schedule: 'hand', 'optimized' or a schedule JSON file."""
     distance: float = 100.0
