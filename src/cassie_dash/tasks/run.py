@@ -3,8 +3,10 @@
 Actor observation = robot state (35) + [sin, cos of the phase, ratio, freq, speed command] (5).
 Commands: speed ~ U[0, v_max], or with `frontier_prob` from the curriculum's top band, or
 exactly 0 with `zero_speed_prob` (v_max grows with a curriculum judged on the speed error after
-a 2 s settle), resampled at random times; ratio and freq ~ U within (+-ratio_offset,
-+-freq_offset) of the hand-tuned schedule at that speed, clipped to valid values. Reward
+a 2 s settle), resampled at random times and, with `ramp_prob`, reached by a linear ramp
+(advanced in step 5 of `CassieEnv.step`, with the resampling); ratio and freq ~ U within
+(+-ratio_offset, +-freq_offset) of the hand-tuned schedule at that speed, clipped to valid
+values. Reward
 terms and weights: PRIOR_ART §3, with the speed term strengthened (see docs/TRAINING.md). See
 `CassieEnv` for the order of operations.
 """
