@@ -185,6 +185,27 @@ def test_same_seed_same_trajectory() -> None:
     assert torch.equal(run(), run())
 
 
+def test_fall_penalty_is_subtracted_on_falls_only() -> None:
+    # min_height 1.0 m sits above the start height: worlds fall on their first steps.
+    def first_steps(penalty: float) -> tuple[torch.Tensor, torch.Tensor]:
+        env = RunTask(
+            RunTaskConfig(num_envs=6, nthread=1, seed=3, min_height=1.0, fall_penalty=penalty)
+        )
+        rews, falls = [], []
+        for _ in range(3):
+            _, rew, _, extras = env.step(torch.zeros(6, 10))
+            rews.append(rew)
+            falls.append(extras["terminated"])
+        return torch.stack(rews), torch.stack(falls)
+
+    base, fell = first_steps(0.0)
+    pen, fell_p = first_steps(5.0)
+    assert fell.any() and torch.equal(fell, fell_p)
+    assert torch.allclose(pen, base - 5.0 * fell.float())
+    with pytest.raises(ValueError, match="fall_penalty"):
+        RunTaskConfig(fall_penalty=-1.0)
+
+
 def test_mirror_maps_are_involutions() -> None:
     env = RunTask(RunTaskConfig(num_envs=3, nthread=1))
     o = env.get_observations()

@@ -4,7 +4,8 @@ Order of operations inside one policy step (`step`):
   1. sanitize and clip the action; PD targets = neutral + action; write them to the simulator;
   2. step `substeps` physics steps (PD and physics inside the model, one C call);
   3. read sensors; advance the gait clock by freq * dt (task hook `_advance`);
-  4. build the `TaskState`; reward (manager), terminations, time-outs;
+  4. build the `TaskState`; reward (manager), terminations (a fall subtracts `fall_penalty`),
+     time-outs;
   5. resample commands / gait parameters where due (task hook `_resample`);
   6. reset finished worlds (randomize dynamics, restore a start state), re-read, and build the
      observations, so a reset world's first observation is its new state.
@@ -77,6 +78,10 @@ class EnvConfig:
     """Fall: |roll| or |pitch| above this [deg]."""
     terminate_on_nonfoot_contact: bool = True
     """Fall: any geom but a foot touches the floor."""
+    fall_penalty: float = 0.0
+    """Subtracted from the reward of the step on which a world falls, outside the manager's
+    [0, 1] kernel sum. With positive rewards alone a fall costs only the lost future reward,
+    which the discount shrinks to about a second of running (docs/TRAINING.md, session 9) [-]."""
     model: ModelConfig = field(default_factory=ModelConfig)
     """The MJCF build options (physics step, springs, gains, delay)."""
     randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
@@ -93,6 +98,7 @@ class EnvConfig:
             "action_clip": (self.action_clip, 1e-6, ACTION_CLIP_MAX),
             "min_height": (self.min_height, 0.0, 1.0),
             "max_tilt_deg": (self.max_tilt_deg, 1.0, 90.0),
+            "fall_penalty": (self.fall_penalty, 0.0, 1000.0),
         }
         for name, (v, lo, hi) in checks.items():
             if not (lo <= v <= hi):
@@ -212,6 +218,8 @@ class CassieEnv:
         reward, log = self.manager.compute(st)
         fell = self.terminated(st, log)
         reward = torch.where(st.diverged, torch.zeros_like(reward), reward)
+        if self.cfg.fall_penalty > 0:
+            reward = reward - self.cfg.fall_penalty * fell.float()
         self.episode_length_buf += 1
         self.ep_return += reward
         time_out = (self.episode_length_buf >= self.max_episode_length) & ~fell
