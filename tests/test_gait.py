@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from cassie_dash.gait import clock
-from cassie_dash.gait.schedule import HandTuned, Polynomial, resolve
+from cassie_dash.gait.schedule import HandTuned, Interpolated, Polynomial, resolve
 
 
 def test_hand_tuned_values() -> None:
@@ -76,3 +76,39 @@ def test_bad_schedule_files(tmp_path) -> None:
         Polynomial.load(f)
     with pytest.raises(ValueError, match="schedule"):
         resolve(str(tmp_path / "missing.json"))
+
+
+def test_interpolated_matches_plain_loop(tmp_path) -> None:
+    """Oracle: the batched table equals a per-speed linear interpolation, clamped at the ends."""
+    s = Interpolated(
+        speeds=(0.5, 2.0, 3.0, 5.0), ratio=(0.3, 0.4, 0.6, 0.99), freq=(1.5, 1.2, 2.0, 2.0)
+    )
+    f = tmp_path / "t.json"
+    s.save(f)
+    s2 = resolve(str(f))
+    v = torch.linspace(0.0, 6.0, 61)
+    r, fr = s2(v)
+    for vi, ri, fi in zip(v.tolist(), r.tolist(), fr.tolist(), strict=True):
+        x = min(max(vi, 0.5), 5.0)
+        k = next(j for j in range(3) if x <= s.speeds[j + 1])
+        w = (x - s.speeds[k]) / (s.speeds[k + 1] - s.speeds[k])
+        exp_r = min(s.ratio[k] + w * (s.ratio[k + 1] - s.ratio[k]), 0.95)  # clipped to valid
+        exp_f = s.freq[k] + w * (s.freq[k + 1] - s.freq[k])
+        assert ri == pytest.approx(exp_r, abs=1e-6) and fi == pytest.approx(exp_f, abs=1e-6)
+
+
+def test_bad_interpolated_tables(tmp_path) -> None:
+    with pytest.raises(ValueError, match="ascending"):
+        Interpolated(speeds=(1.0, 1.0), ratio=(0.3, 0.4), freq=(1.0, 1.0))
+    with pytest.raises(ValueError, match="knots"):
+        Interpolated(speeds=(1.0, 2.0), ratio=(0.3,), freq=(1.0, 1.0))
+    f = tmp_path / "t.json"
+    f.write_text(json.dumps({"speeds": [1, 2], "ratio": [0.3, 0.4]}))
+    with pytest.raises(ValueError, match="needs exactly"):
+        resolve(str(f))
+
+
+def test_shipped_schedules_resolve() -> None:
+    for name in ("hand", "optimized", "table"):
+        r, f = resolve(name)(torch.tensor([0.0, 2.5, 5.0]))
+        assert ((r >= 0.05) & (r <= 0.95)).all() and ((f >= 0.5) & (f <= 3.0)).all()

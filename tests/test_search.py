@@ -22,7 +22,7 @@ from cassie_dash.analysis.search import (
     window_costs,
 )
 from cassie_dash.commands.analysis import search_main
-from cassie_dash.gait.schedule import Polynomial
+from cassie_dash.gait.schedule import Polynomial, resolve
 from cassie_dash.model.constants import JOINT_TORQUE_LIMIT, NOLOAD_SPEED_JOINT, TOTAL_MASS
 
 
@@ -171,6 +171,12 @@ def test_search_quick_cli_writes_the_four_outputs(tmp_path, capsys) -> None:
     sched = Polynomial.load(out / "schedule.json")
     assert list(sched.ratio_coef) == pytest.approx(info["ratio_coef"])
     assert info["paths"]["schedule"] == str(out / "schedule.json")
+    table = resolve(str(out / "table.json"))  # per-speed means of the top 5
+    for v in (2.0, 4.0):
+        rows = [r for r in top if float(r["speed"]) == v]
+        r, f = table(torch.tensor([v]))
+        assert float(r) == pytest.approx(sum(float(x["ratio"]) for x in rows) / len(rows))
+        assert float(f) == pytest.approx(sum(float(x["freq"]) for x in rows) / len(rows))
 
 
 @pytest.mark.parametrize(

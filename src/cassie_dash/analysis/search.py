@@ -22,6 +22,7 @@ costless run. A fall (at any step of the rollout) scores 0, below every survivin
 Top 5 per speed: the 5 best-scoring combinations that did not fall (fewer if fewer survived).
 Schedule: ratio(v) and freq(v) are least-squares polynomials (degree 3, lowered to the number of
 distinct speeds minus 1 if fewer than 4 speeds have survivors) through all top-5 points.
+Table: the mean ratio and freq of each speed's top 5, linear in between (`Interpolated`).
 """
 
 from __future__ import annotations
@@ -45,7 +46,13 @@ from cassie_dash.analysis.batch import (
 )
 from cassie_dash.analysis.figures import schedule_figure, write_table
 from cassie_dash.analysis.rollout import ActorPolicy, rollout
-from cassie_dash.gait.schedule import FREQ_RANGE, RATIO_RANGE, HandTuned, Polynomial
+from cassie_dash.gait.schedule import (
+    FREQ_RANGE,
+    RATIO_RANGE,
+    HandTuned,
+    Interpolated,
+    Polynomial,
+)
 from cassie_dash.model.constants import JOINT_TORQUE_LIMIT, NOLOAD_SPEED_JOINT, TOTAL_MASS
 
 COST_NAMES = ("speed_error", "cot", "torque", "motor_speed")
@@ -263,6 +270,20 @@ def fit_schedule(speed: np.ndarray, ratio: np.ndarray, freq: np.ndarray, degree:
     )
 
 
+def table_schedule(speed: np.ndarray, ratio: np.ndarray, freq: np.ndarray) -> Interpolated:
+    """Per distinct speed, the mean ratio and freq of its points -> `Interpolated`; needs >= 2."""
+    speed = np.asarray(speed, dtype=float)
+    knots = np.unique(speed)
+    if len(knots) < 2:
+        raise ValueError(f"schedule table: need points at >= 2 speeds, got {knots.tolist()}")
+    at = [speed == v for v in knots]
+    return Interpolated(
+        speeds=tuple(float(v) for v in knots),
+        ratio=tuple(float(np.mean(np.asarray(ratio, dtype=float)[m])) for m in at),
+        freq=tuple(float(np.mean(np.asarray(freq, dtype=float)[m])) for m in at),
+    )
+
+
 def score_table(grid: Mapping[str, np.ndarray], raw: Mapping[str, np.ndarray], k: int) -> dict:
     """grid.csv columns: the grid, raw and normalized costs, score, fell, rank (0 = not top)."""
     fell = np.asarray(raw["fell"], dtype=bool)
@@ -327,7 +348,7 @@ def run_search(
     progress: bool = True,
     ray_address: str | None = None,
 ) -> SearchResult:
-    """Search, then write grid.csv, top5.csv, schedule.json and schedule.png into `out`."""
+    """Search, then write grid.csv, top5.csv, schedule.json, table.json and schedule.png."""
     validate(cfg, trained_speed_range(policy))
     out = Path(out)
     grid = gait_grid(cfg)
@@ -346,6 +367,8 @@ def run_search(
         paths["schedule"] = str(out / "schedule.json")
         paths["figure"] = str(out / "schedule.png")
         schedule.save(paths["schedule"])
+        paths["table"] = str(out / "table.json")
+        table_schedule(s, table["ratio"][top], table["freq"][top]).save(paths["table"])
         top_pts = {c: table[c][top] for c in ("speed", "ratio", "freq")}
         schedule_figure(paths["figure"], top_pts, schedule, (cfg.speed_min, cfg.speed_max))
     return SearchResult(table=table, schedule=schedule, paths=paths)

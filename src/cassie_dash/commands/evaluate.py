@@ -28,7 +28,7 @@ class EvalRunArgs:
     dr: bool = False
     """Dynamics randomization and sensor noise on."""
     schedule: str = "hand"
-    """Gait schedule: hand, optimized or a schedule JSON file."""
+    """Gait schedule: hand, optimized (cubic fit), table (per-speed top-5 means) or a JSON file."""
     ratio_delta: float = 0.0
     """Offset added to the schedule's swing ratio [-] (gait-offset tests)."""
     freq_delta: float = 0.0

@@ -33,7 +33,8 @@ class DashConfig:
     best). Re-run `--study-stop` whenever a policy changes: the ranking has changed with the
     policies before."""
     schedule: str = "hand"
-    """Gait schedule: 'hand', 'optimized' or a schedule JSON file."""
+    """Gait schedule: 'hand', 'optimized' (cubic fit), 'table' (per-speed top-5 means) or a
+    schedule JSON file."""
     distance: float = 100.0
     """Finish line: pelvis x [m]."""
     start_x: float = -0.5

@@ -3,6 +3,9 @@
 `HandTuned` is the lab's hand-tuned mapping (PRIOR_ART §2, osudrl/apex `update_speed`).
 `Polynomial` is a fitted schedule (the gait-parameter search writes it as JSON): cubic
 polynomials of ratio(v) and freq(v) valid over a speed range, clipped to valid gait values.
+`Interpolated` is the search's per-speed result itself: the mean of the top-5 gaits at each
+searched speed, linear in between. The cubic is the paper's smooth summary; it cannot follow a
+ratio that jumps between the last two speeds, which the table keeps (docs/RESULTS.md).
 """
 
 from __future__ import annotations
@@ -100,14 +103,78 @@ class Polynomial:
         )
 
 
+@dataclass(frozen=True)
+class Interpolated:
+    """ratio(v), freq(v) linear between knots (speeds ascending); clamped to the end knots."""
+
+    speeds: tuple[float, ...]
+    """Knot speeds [m/s], strictly ascending."""
+    ratio: tuple[float, ...]
+    """Swing ratio at each knot [-]."""
+    freq: tuple[float, ...]
+    """Stride frequency at each knot [Hz]."""
+    name: str = "table"
+
+    def __post_init__(self) -> None:
+        n = len(self.speeds)
+        if n < 2 or len(self.ratio) != n or len(self.freq) != n:
+            raise ValueError(
+                f"Interpolated: need >= 2 knots and equal lengths, got speeds {n}, "
+                f"ratio {len(self.ratio)}, freq {len(self.freq)}"
+            )
+        if any(b <= a for a, b in zip(self.speeds[:-1], self.speeds[1:], strict=True)):
+            raise ValueError(f"Interpolated.speeds={self.speeds}: must be strictly ascending")
+
+    def __call__(self, speed: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        knots = torch.tensor(self.speeds, dtype=torch.float64)
+        v = speed.to(torch.float64).clamp(float(knots[0]), float(knots[-1]))
+        i = (torch.searchsorted(knots, v, right=True) - 1).clamp(0, len(knots) - 2)
+        w = (v - knots[i]) / (knots[i + 1] - knots[i])
+
+        def lerp(values: tuple[float, ...]) -> torch.Tensor:
+            y = torch.tensor(values, dtype=torch.float64)
+            return y[i] + w * (y[i + 1] - y[i])
+
+        ratio = lerp(self.ratio).clamp(*RATIO_RANGE).to(speed.dtype)
+        freq = lerp(self.freq).clamp(*FREQ_RANGE).to(speed.dtype)
+        return ratio, freq
+
+    def save(self, path: str | Path) -> None:
+        """Write as JSON, atomically."""
+        atomic_write_text(Path(path), json.dumps(asdict(self), indent=2))
+
+
+def load(path: str | Path) -> Polynomial | Interpolated:
+    """Read a schedule JSON of either kind (told apart by its fields)."""
+    raw = json.loads(Path(path).read_text())
+    if isinstance(raw, dict) and "speeds" in raw:
+        need = {"speeds", "ratio", "freq"}
+        if not need <= set(raw) or set(raw) - need - {"name"}:
+            raise ValueError(f"schedule file {path}: needs exactly {sorted(need)} (+ name)")
+        return Interpolated(
+            speeds=tuple(float(v) for v in raw["speeds"]),
+            ratio=tuple(float(v) for v in raw["ratio"]),
+            freq=tuple(float(v) for v in raw["freq"]),
+            name=str(raw.get("name", "table")),
+        )
+    return Polynomial.load(path)
+
+
+SHIPPED = {"optimized": "schedule_optimized.json", "table": "schedule_table.json"}
+"""Named schedules shipped in `policies/` (copies of a search's schedule.json / table.json)."""
+
+
 def resolve(spec: str | None, default_dir: Path | None = None) -> GaitSchedule:
-    """'hand' (or None) -> HandTuned; 'optimized' -> the shipped fit; else a JSON path."""
+    """'hand' (or None) -> HandTuned; 'optimized' -> the shipped cubic fit; 'table' -> the
+    shipped per-speed top-5 means; else a JSON path of either kind."""
     if spec in (None, "hand"):
         return HandTuned()
-    if spec == "optimized":
+    if spec in SHIPPED:
         base = default_dir or Path(__file__).resolve().parents[3] / "policies"
-        return Polynomial.load(base / "schedule_optimized.json")
+        return load(base / SHIPPED[spec])
     p = Path(spec)
     if not p.exists():
-        raise ValueError(f"schedule {spec!r}: not 'hand', 'optimized' or an existing JSON file")
-    return Polynomial.load(p)
+        raise ValueError(
+            f"schedule {spec!r}: not 'hand', 'optimized', 'table' or an existing JSON file"
+        )
+    return load(p)
