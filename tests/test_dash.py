@@ -4,6 +4,7 @@ stop strategies, falls, LSTM-reset masks, bad input, phase estimation on synthet
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from types import SimpleNamespace
 
 import numpy as np
@@ -19,6 +20,7 @@ from cassie_dash.dash.controller import (
 )
 from cassie_dash.dash.phases import GaitPhases, circular_median, estimate_phases
 from cassie_dash.dash.trials import summarize, wilson
+from cassie_dash.gait.schedule import HandTuned
 
 DT = 0.025
 CFG = DashConfig(
@@ -60,7 +62,14 @@ class FakeEnv:
 
     def step(self, action: torch.Tensor):
         run = action[:, 0] > 0.5
-        self.log.append({"phase": self.phase.clone(), "cmd": self.speed_cmd.clone(), "run": run})
+        self.log.append(
+            {
+                "phase": self.phase.clone(),
+                "cmd": self.speed_cmd.clone(),
+                "freq": self.freq,
+                "run": run,
+            }
+        )
         v = torch.where(run, self.speed_cmd, torch.zeros_like(self.speed_cmd))
         st = self._state
         st.base_pos[:, 0] += v * DT
@@ -177,9 +186,23 @@ def test_timeout_when_the_line_is_never_reached() -> None:
     assert summarize(out)["success"] is False and summarize(out)["time_s"] is None
 
 
+@pytest.mark.parametrize("accel_gait", ["ramp", "target"])
+def test_gait_inputs_during_the_start_ramp(accel_gait: str) -> None:
+    cfg = replace(CFG, accel_gait=accel_gait)
+    _, env, _, _ = run_fake(["apex"], cfg=cfg)
+    top = next(i for i, r in enumerate(env.log) if float(r["cmd"][0]) >= cfg.speed - 1e-6)
+    ramp = [r for r in env.log[:top] if float(r["cmd"][0]) > 0.0]  # the start ramp only
+    assert len(ramp) >= 5
+    for r in ramp:  # the gait of the target speed, or of the ramped command
+        at = torch.tensor([cfg.speed]) if accel_gait == "target" else r["cmd"]
+        assert torch.allclose(r["freq"], HandTuned()(at)[1])
+    assert not torch.allclose(HandTuned()(ramp[0]["cmd"])[1], HandTuned()(torch.tensor([2.0]))[1])
+
+
 @pytest.mark.parametrize(
     ("field", "value", "match"),
     [
+        ("accel_gait", "fast", "accel_gait='fast': allowed ramp, target"),
         ("speed", 6.0, r"speed=6.0 m/s: allowed range \(0, 5\]"),
         ("speed", 0.0, "speed=0.0"),
         ("stop", "sideways", "stop='sideways': allowed immediate, apex, apex-neg"),

@@ -15,6 +15,7 @@ DONE = len(STAGES)
 EVENTS = ("stand", "accelerate", "run", "decelerate", "stop", "switch", "end")
 """Columns of `DashOutcome.times`: the five stage starts, the standing takeover, the end."""
 STOP_STRATEGIES = ("immediate", "apex", "apex-neg")
+ACCEL_GAITS = ("ramp", "target")
 REASONS = ("", "fell", "timeout", "short", "contact", "moving")
 """Failure reasons (code = index): none, fell, never finished, a foot not past the line, a foot
 unloaded at the end, pelvis still moving at the end."""
@@ -43,6 +44,12 @@ class DashConfig:
     """Stage 1: standing before the start signal [s]."""
     accel_s: float = 2.0
     """Stage 2: duration of the linear speed-command ramp 0 -> speed [s]."""
+    accel_gait: str = "target"
+    """Stage 2: gait inputs during the ramp: 'target' (the schedule at the target speed from the
+    start signal on, as `eval run` ramps) or 'ramp' (the schedule at the ramped command).
+    Default 'target': 25 perturbed trials of the shipped policies (docs/RESULTS.md, session 9)
+    finish 0.08-0.09 s faster (median 22.04 vs 22.14 s at 5 m/s, 25.91 vs 25.99 s at 4) and
+    succeed as often or more (25 vs 21 and 24 vs 23 of 25)."""
     decel_s: float = 2.0
     """Stage 4: duration of the linear ramp speed -> 0 after the finish line [s]."""
     settle_s: float = 3.0
@@ -68,6 +75,8 @@ class DashConfig:
             raise ValueError(f"speed={self.speed} m/s: allowed range (0, 5]")
         if self.stop not in STOP_STRATEGIES:
             raise ValueError(f"stop={self.stop!r}: allowed {', '.join(STOP_STRATEGIES)}")
+        if self.accel_gait not in ACCEL_GAITS:
+            raise ValueError(f"accel_gait={self.accel_gait!r}: allowed {', '.join(ACCEL_GAITS)}")
         checks = {
             "distance": (self.distance, 0.01, 1000.0),
             "start_x": (self.start_x, -10.0, 0.0),

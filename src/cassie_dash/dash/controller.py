@@ -3,7 +3,8 @@
 Stages (PRIOR_ART §1), each stage's start time logged per world (controller time, 0 = start):
   0 stand       the standing policy holds Cassie behind the start line for `stand_s`;
   1 accelerate  start signal: the race clock starts; the running policy takes over at the start
-                phase; the speed command ramps 0 -> `speed` over `accel_s`;
+                phase; the speed command ramps 0 -> `speed` over `accel_s` (gait inputs from
+                the schedule at the ramped command, or with `accel_gait='target'` at `speed`);
   2 run         the command holds `speed`, gait from the schedule;
   3 decelerate  the pelvis crossed `distance`: the race clock stops (interpolated between policy
                 steps); the command ramps to 0 (stepping in place) over `decel_s`, then `settle_s`;
@@ -272,7 +273,12 @@ class DashController:
         env, t = self.env, self.k * self.dt
         self._transitions(t)
         speed = self._commands(t)
-        ratio, freq = self.schedule(speed.clamp(min=0.0))
+        gait_speed = speed.clamp(min=0.0)
+        if self.cfg.accel_gait == "target":
+            gait_speed = torch.where(
+                self.stage == 1, torch.full_like(speed, self.cfg.speed), gait_speed
+            )
+        ratio, freq = self.schedule(gait_speed)
         env.set_commands(speed, ratio, freq)  # also refreshes the observation (phase, commands)
         obs = env.get_observations()["policy"]
         run = self.mode == RUN
