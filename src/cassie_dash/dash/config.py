@@ -48,7 +48,7 @@ class DashConfig:
     """Stage 2: gait inputs during the ramp: 'target' (the schedule at the target speed from the
     start signal on, as `eval run` ramps) or 'ramp' (the schedule at the ramped command).
     Default 'target': 25 perturbed trials of the shipped policies (docs/RESULTS.md, session 9)
-    finish 0.08-0.09 s faster (median 22.04 vs 22.14 s at 5 m/s, 25.91 vs 25.99 s at 4) and
+    finish 0.08-0.10 s faster (median 22.04 vs 22.14 s at 5 m/s, 25.91 vs 25.99 s at 4) and
     succeed as often or more (25 vs 21 and 24 vs 23 of 25)."""
     decel_s: float = 2.0
     """Stage 4: duration of the linear ramp speed -> 0 after the finish line [s]."""

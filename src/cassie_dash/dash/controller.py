@@ -4,7 +4,7 @@ Stages (PRIOR_ART §1), each stage's start time logged per world (controller tim
   0 stand       the standing policy holds Cassie behind the start line for `stand_s`;
   1 accelerate  start signal: the race clock starts; the running policy takes over at the start
                 phase; the speed command ramps 0 -> `speed` over `accel_s` (gait inputs from
-                the schedule at the ramped command, or with `accel_gait='target'` at `speed`);
+                the schedule at `speed`, or with `accel_gait='ramp'` at the ramped command);
   2 run         the command holds `speed`, gait from the schedule;
   3 decelerate  the pelvis crossed `distance`: the race clock stops (interpolated between policy
                 steps); the command ramps to 0 (stepping in place) over `decel_s`, then `settle_s`;
