@@ -3,7 +3,8 @@
 # phases (stored with the policy), the pose library, the stand eval, the judged and randomized
 # evals, the dash at 4 and 5 m/s, both stop studies, the video, the search and the mechanics.
 # Outputs under OUT (default runs/post); each step's last stdout line (JSON) in OUT/<step>.json.
-# ~15 min on 2 idle cores. Copy into docs/ and policies/ by hand what is to be shipped.
+# Not yet run end to end (written in session 9, when nothing was shipped); the same steps took
+# ~15 min on 2 idle cores in session 8. Copy into docs/ and policies/ by hand what is shipped.
 # Usage: tools/post_ship.sh [OUT]
 set -euo pipefail
 OUT=${1:-runs/post}
