@@ -296,3 +296,7 @@ def test_curriculum_promotes_on_good_top_speed_episodes_only() -> None:
     env3 = RunTask(RunTaskConfig(num_envs=1, nthread=1, curriculum_start=4.0))
     env3.load_task_state(state)
     assert env3.speed_max == 4.0 and env3.curriculum_score == 0.0
+    # a resume with a narrower speed range caps the saved level at the new top
+    env4 = RunTask(RunTaskConfig(num_envs=1, nthread=1, speed_range=(0.0, 1.6)))
+    env4.load_task_state(state)
+    assert env4.speed_max == 1.6

@@ -58,5 +58,8 @@ class SimBackend(Protocol):
     def read(self) -> SimState:
         """Read the current state without stepping."""
 
+    def push(self, ids: torch.Tensor, dv: torch.Tensor) -> None:
+        """Add `dv` (n, 3) [m/s] to the base linear velocity (world frame) of worlds `ids`."""
+
     def randomize(self, ids: torch.Tensor, params: dict[str, torch.Tensor]) -> None:
         """Set per-world physical parameters for worlds `ids` (see `randomize.PARAM_SHAPES`)."""

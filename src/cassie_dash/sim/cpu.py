@@ -98,6 +98,11 @@ class CpuSim:
             self._failed[np.asarray(err.ids)] = True
         return self.read()
 
+    def push(self, ids: torch.Tensor, dv: torch.Tensor) -> None:
+        idx = _np_ids(ids)
+        if idx.size:
+            self._qvel[idx, 0:3] += dv.detach().cpu().double().numpy()
+
     def read(self) -> SimState:
         warn = self.batch.warning[:, :, 0].sum(axis=1)
         rose = warn != self._warn_total

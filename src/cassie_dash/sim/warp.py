@@ -285,6 +285,12 @@ class WarpSim:
             self._failed.copy_((self._overflow & self._fail_bits) != 0)
         return self.read()
 
+    def push(self, ids: torch.Tensor, dv: torch.Tensor) -> None:
+        idx = self._ids(ids)
+        if idx.numel():
+            with self._scope():
+                self._qvel[idx, 0:3] += dv.detach().to(self.device, torch.float32)
+
     def read(self) -> SimState:
         with self._scope():
             qpos, qvel, sd = self._qpos.clone(), self._qvel.clone(), self._sd.clone()

@@ -2,6 +2,7 @@
 
 Order of operations inside one policy step (`step`):
   1. sanitize and clip the action; PD targets = neutral + action; write them to the simulator;
+     kick the pelvis of the worlds whose push is due (`PushConfig`, training only);
   2. step `substeps` physics steps (PD and physics inside the model, one C call);
   3. read sensors; advance the gait clock by freq * dt (task hook `_advance`);
   4. build the `TaskState`; reward (manager), terminations (a fall subtracts `fall_penalty`),
@@ -24,6 +25,7 @@ from cassie_dash.model.mjcf import ModelConfig
 from cassie_dash.sim.backend import SimBackend, SimState
 from cassie_dash.sim.randomize import RandomizationConfig, sample_params
 from cassie_dash.tasks.manager import RewardManager, TermWeight
+from cassie_dash.tasks.push import PushConfig, Pusher
 from cassie_dash.tasks.state import SensorIndex, TaskState, build_state, yaw_quat
 from cassie_dash.tasks.terms import observations as obs_terms
 from cassie_dash.tasks.terms import terminations as term
@@ -88,6 +90,8 @@ class EnvConfig:
     """Dynamics randomization at reset."""
     noise: NoiseConfig = field(default_factory=NoiseConfig)
     """Actor observation noise."""
+    push: PushConfig = field(default_factory=PushConfig)
+    """Random velocity kicks to the pelvis (off by default and in evaluation)."""
 
     def __post_init__(self) -> None:
         checks = {
@@ -144,6 +148,7 @@ class CassieEnv:
         self.params = sample_params(
             RandomizationConfig(enabled=False), n, self._nbody, self._nv, self.gen
         )  # kept on the CPU generator's device; moved with `.to` where the device needs them
+        self.pusher = Pusher(cfg.push, n, self.policy_dt, self.gen)
         self._init_task_buffers()
         self._reset(torch.arange(n, device=dev))
         self._state = self._make_state(self.sim.read())
@@ -208,6 +213,9 @@ class CassieEnv:
         self.last_action = self.action
         self.action = a
         self.sim.set_targets(self.neutral + a)
+        kick = self.pusher.step()
+        if kick is not None:
+            self.sim.push(kick[0].to(self.device), kick[1].to(self.device))
         # 2. physics
         sim_state = self.sim.step(self.cfg.substeps)
         # 3. clock
@@ -305,6 +313,7 @@ class CassieEnv:
         self.last_action[ids] = 0.0
         self.prev_base_vel[ids] = qvel[:, 0:3]
         self.ep_return[ids] = 0.0
+        self.pusher.reset(ids)
 
     def _make_state(self, sim_state: SimState) -> TaskState:
         phase, ratio, freq, speed, swing = self._gait()

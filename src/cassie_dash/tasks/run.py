@@ -330,7 +330,8 @@ class RunTask(CassieEnv):
         """Restore `task_state()` after a resume."""
         saved = float(state.get("speed_max", self.speed_max))
         floor = min(self.cfg.curriculum_start, self.cfg.speed_range[1])
-        self.speed_max = max(saved, floor) if self.cfg.curriculum else self.speed_max
+        top = self.cfg.speed_range[1]  # a narrower range on the resume wins over the saved level
+        self.speed_max = min(max(saved, floor), top) if self.cfg.curriculum else self.speed_max
         self.curriculum_score = float(state.get("curriculum_score", 0.0)) if saved >= floor else 0.0
 
     def _log_episode_end(self, ids: torch.Tensor, log: dict) -> None:
