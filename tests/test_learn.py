@@ -288,3 +288,14 @@ def test_bench_train_reports_rates() -> None:
         assert out[key] > 0
     assert out["train_update_s"] > 0 and out["train_env_step_s"] > 0
     assert out["env_random_samples_per_s"] > out["train_samples_per_s"]
+
+
+def test_std_parameter_is_projected_into_its_range(tmp_path: Path) -> None:
+    # rsl_rl clamps the std in the forward pass only: a parameter below the floor would get
+    # no gradient and stay frozen; the update projects it back onto the bound
+    ppo = small_ppo(init_std=0.05, std_range=(0.2, 1.0))
+    runner = Runner(ReachEnv(), ppo, train_cfg(tmp_path, ppo.num_steps_per_env * 8))
+    d = runner.alg.get_policy().distribution
+    assert (d.std_param < 0.2).all()  # built below the floor
+    runner.learn()
+    assert ((d.std_param >= 0.2 - 1e-7) & (d.std_param <= 1.0)).all()

@@ -168,6 +168,23 @@ class MirrorPPO(PPO):
     def update(self) -> dict[str, float]:
         """PPO update; the symmetry slot's loss is reported as ``mirror``."""
         losses = super().update()
+        self.project_std()
         if "symmetry" in losses:
             losses["mirror"] = losses.pop("symmetry")
         return losses
+
+    def project_std(self) -> None:
+        """Keep the learned std parameter inside its clamp range after each update.
+
+        rsl_rl clamps the std in the forward pass only: a parameter that steps past the floor
+        gets no gradient there and stays frozen for good (the campaign's std sat at 0.149 below
+        the 0.15 floor for ~25,000 iterations; docs/TRAINING.md, session 10). On the bound the
+        clamp still passes the gradient, so the std can rise again when the loss asks for it."""
+        d = getattr(self.get_policy(), "distribution", None)
+        if d is None or not hasattr(d, "std_type"):
+            return
+        with torch.no_grad():
+            if d.std_type == "scalar":
+                d.std_param.clamp_(*d.std_range)
+            else:
+                d.log_std_param.clamp_(*d.log_std_range)
