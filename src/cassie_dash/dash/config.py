@@ -52,10 +52,10 @@ class DashConfig:
     succeed as often or more (25 vs 21 and 24 vs 23 of 25)."""
     decel_s: float = 2.0
     """Stage 4: duration of the linear ramp speed -> 0 after the finish line [s]."""
-    settle_s: float = 3.0
-    """Stage 4: stepping in place at 0 m/s after the ramp, before the stop signal [s] (3 s:
-    the standing policy catches the shipped gait more often once it has settled; the stop
-    study in docs/RESULTS.md)."""
+    settle_s: float = 5.0
+    """Stage 4: stepping in place at 0 m/s after the ramp, before the stop signal [s] (the
+    standing policy catches the shipped gait more often once it has settled: 49 / 50 trials
+    at 4 and 5 m/s with 5 s, 41 / 50 with 3 s; docs/RESULTS.md)."""
     neg_speed: float = -0.2
     """'apex-neg': speed command while waiting for the apex [m/s], in [-1, 0]."""
     neg_min_s: float = 0.5
