@@ -149,6 +149,12 @@ def test_reward_terms_on_constructed_states() -> None:
     loaded_swing = constructed_state(foot_force=(300.0, 0.0), swing=(1.0, 0.0))
     free_swing = constructed_state(foot_force=(0.0, 0.0), swing=(1.0, 0.0))
     assert R.swing_force(loaded_swing, 0) > R.swing_force(free_swing, 0) == 0
+    # the slow clock term is the full swing force at 0 m/s, half at v_gate / 2, none beyond
+    for cmd, frac in ((0.0, 1.0), (1.0, 0.5), (2.0, 0.0), (4.0, 0.0)):
+        st = constructed_state(foot_force=(300.0, 0.0), swing=(1.0, 0.0), cmd=cmd)
+        assert float(R.slow_swing_force(st, 0, 2.0)) == pytest.approx(300.0 * frac)
+    with pytest.raises(ValueError, match="slow_clock_speed=0"):
+        RunTaskConfig(slow_clock_speed=0.0)
     # speed error is monotone in |v - v*|, zero inside the dead zone
     errs = [float(R.forward_speed(constructed_state(vx=v, cmd=3.0))) for v in (3.0, 2.5, 2, 1)]
     assert errs[0] == 0 and errs == sorted(errs)

@@ -50,6 +50,8 @@ def default_run_weights() -> dict[str, TermWeight]:
         "foot_orientation": TermWeight(0.0, 10.0),
         "swing_height_left": TermWeight(0.075, 200.0),
         "swing_height_right": TermWeight(0.075, 200.0),
+        "slow_swing_force_left": TermWeight(0.0, 0.01),
+        "slow_swing_force_right": TermWeight(0.0, 0.01),
     }
 
 
@@ -102,6 +104,8 @@ class RunTaskConfig(EnvConfig):
     session 8) [-]."""
     ramp_s: tuple[float, float] = (0.5, 3.0)
     """Range of the ramp durations, drawn uniformly per command [s]."""
+    slow_clock_speed: float = 2.0
+    """Speed command [m/s] at which the `slow_swing_force` terms have faded out to 0."""
     weights: dict[str, TermWeight] = field(default_factory=default_run_weights)
     """Reward terms: weight and kernel scale per term name."""
 
@@ -137,6 +141,10 @@ class RunTaskConfig(EnvConfig):
             )
         if not (0.0 < self.ramp_s[0] <= self.ramp_s[1] <= 30.0):
             raise ValueError(f"RunTaskConfig.ramp_s={self.ramp_s}: need 0 < lo <= hi <= 30 s")
+        if not 0.0 < self.slow_clock_speed <= 10.0:
+            raise ValueError(
+                f"RunTaskConfig.slow_clock_speed={self.slow_clock_speed}: allowed (0, 10] m/s"
+            )
         if self.kappa <= 0:
             raise ValueError(f"RunTaskConfig.kappa={self.kappa}: must be > 0")
 
@@ -179,6 +187,8 @@ class RunTask(CassieEnv):
             "foot_orientation": lambda s: R.foot_orientation(s, self.foot_ref),
             "swing_height_left": lambda s: R.swing_height(s, 0, swing_height(s.speed_cmd)),
             "swing_height_right": lambda s: R.swing_height(s, 1, swing_height(s.speed_cmd)),
+            "slow_swing_force_left": lambda s: R.slow_swing_force(s, 0, self.cfg.slow_clock_speed),
+            "slow_swing_force_right": lambda s: R.slow_swing_force(s, 1, self.cfg.slow_clock_speed),
         }
 
     def reward_weights(self) -> dict[str, TermWeight]:

@@ -42,6 +42,14 @@ def swing_force(st: TaskState, foot: int) -> torch.Tensor:
     return st.swing[:, foot] * st.foot_force[:, foot].norm(dim=-1)
 
 
+def slow_swing_force(st: TaskState, foot: int, v_gate: float) -> torch.Tensor:
+    """`swing_force` faded out linearly with the speed command, 1 at 0 m/s and 0 from v_gate
+    [N]: a clock weight that only slow commands pay (stepping in place and the dash's start and
+    stop need the feet on the clock; at speed a heavier clock costs speed, docs/TRAINING.md)."""
+    gate = (1.0 - st.speed_cmd / v_gate).clamp(0.0, 1.0)
+    return gate * swing_force(st, foot)
+
+
 def stance_speed(st: TaskState, foot: int) -> torch.Tensor:
     """Stance indicator x |foot velocity| [m/s]: a stance foot should not slide."""
     return (1.0 - st.swing[:, foot]) * st.foot_vel[:, foot].norm(dim=-1)
