@@ -22,13 +22,18 @@ from cassie_dash.model.mjcf import ModelConfig
 from cassie_dash.tasks.run import RunTask
 
 
-def main(policy_path: str, speeds: list[float]) -> None:
+def run(policy_path: str, cmd: torch.Tensor, freq: torch.Tensor | None = None):
+    """8 s rollout of (N,) commands on the hand-tuned schedule (freq overridden if given)."""
     torch.set_num_threads(1)
-    policy = Policy.load(policy_path)
-    cmd = torch.tensor(speeds).repeat_interleave(2)
     env = RunTask(eval_config(len(cmd), nthread=1, model=ModelConfig()))
-    ratio, freq = HandTuned()(cmd)
-    tr = rollout(policy, env, cmd, ratio, freq, 320, ramp_s=2.0)
+    ratio, f0 = HandTuned()(cmd)
+    freq = f0 if freq is None else freq
+    tr = rollout(Policy.load(policy_path), env, cmd, ratio, freq, 320, ramp_s=2.0)
+    return env, tr, ratio, freq
+
+
+def main(policy_path: str, speeds: list[float]) -> None:
+    env, tr, ratio, freq = run(policy_path, torch.tensor(speeds).repeat_interleave(2))
     phases = clock.foot_phases(tr.phase[120:])
     swing = clock.swing_indicator(phases, ratio[None, :, None], env.cfg.kappa)
     force = tr.foot_force[120:].norm(dim=-1)  # (T, N, 2)
@@ -57,14 +62,10 @@ def touchdown_rate(force: torch.Tensor, dt: float) -> torch.Tensor:
 
 
 def freq_response(policy_path: str, speeds: list[float], freqs: list[float]) -> None:
-    torch.set_num_threads(1)
-    policy = Policy.load(policy_path)
     grid = [(v, f) for v in speeds for f in freqs]
     cmd = torch.tensor([v for v, _ in grid]).repeat_interleave(2)
     freq = torch.tensor([f for _, f in grid]).repeat_interleave(2)
-    env = RunTask(eval_config(len(cmd), nthread=1, model=ModelConfig()))
-    ratio, _ = HandTuned()(cmd)
-    tr = rollout(policy, env, cmd, ratio, freq, 320, ramp_s=2.0)
+    _, tr, _, _ = run(policy_path, cmd, freq)
     rate = touchdown_rate(tr.foot_force[120:].norm(dim=-1), tr.dt)
     print("speed  clock [Hz] -> feet [Hz]")
     for i, (v, f) in enumerate(grid):
