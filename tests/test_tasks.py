@@ -80,6 +80,25 @@ def test_command_sampling_bounds() -> None:
     assert 0.03 < zero < 0.2
 
 
+def test_slow_freq_shift_moves_only_slow_clocks() -> None:
+    from cassie_dash.gait.schedule import HandTuned
+
+    cfg = RunTaskConfig(num_envs=512, nthread=1, curriculum=False, slow_freq_shift=1.0)
+    env = RunTask(cfg)
+    _, f0 = HandTuned()(env.speed_cmd)
+    # the box's centre moves by shift x (1 - v / slow_clock_speed), clipped at 0 from 2 m/s
+    expect = f0 + 1.0 * (1.0 - env.speed_cmd / 2.0).clamp(0.0, 1.0)
+    inside = (env.freq - expect).abs() <= cfg.freq_offset + 1e-6
+    clipped = env.freq >= cfg.freq_range[1] - 1e-6
+    assert (inside | clipped).all()
+    zero = env.speed_cmd == 0
+    assert zero.any() and (env.freq[zero] > f0[zero] + 0.3).all()
+    fast = env.speed_cmd >= 2.0
+    assert ((env.freq[fast] - f0[fast]).abs() <= cfg.freq_offset + 1e-6).all()
+    with pytest.raises(ValueError, match="slow_freq_shift=3"):
+        RunTaskConfig(slow_freq_shift=3.0)
+
+
 @pytest.mark.parametrize("prob", [0.0, 1.0])
 def test_zero_speed_probability_extremes(prob: float) -> None:
     env = RunTask(RunTaskConfig(num_envs=64, nthread=1, curriculum=False, zero_speed_prob=prob))

@@ -105,7 +105,13 @@ class RunTaskConfig(EnvConfig):
     ramp_s: tuple[float, float] = (0.5, 3.0)
     """Range of the ramp durations, drawn uniformly per command [s]."""
     slow_clock_speed: float = 2.0
-    """Speed command [m/s] at which the `slow_swing_force` terms have faded out to 0."""
+    """Speed command [m/s] at which the `slow_swing_force` terms and `slow_freq_shift` have
+    faded out to 0."""
+    slow_freq_shift: float = 0.0
+    """Shift of the centre of the frequency sampling box for slow commands [Hz], full at 0 m/s
+    and faded linearly to 0 at `slow_clock_speed`. A curriculum lever: the policy phase-locks
+    to a clock near its own stepping rate, so slow clocks start there and are walked down to
+    the schedule (docs/TRAINING.md, session 14)."""
     weights: dict[str, TermWeight] = field(default_factory=default_run_weights)
     """Reward terms: weight and kernel scale per term name."""
 
@@ -144,6 +150,10 @@ class RunTaskConfig(EnvConfig):
         if not 0.0 < self.slow_clock_speed <= 10.0:
             raise ValueError(
                 f"RunTaskConfig.slow_clock_speed={self.slow_clock_speed}: allowed (0, 10] m/s"
+            )
+        if not -2.0 <= self.slow_freq_shift <= 2.0:
+            raise ValueError(
+                f"RunTaskConfig.slow_freq_shift={self.slow_freq_shift}: allowed [-2, 2] Hz"
             )
         if self.kappa <= 0:
             raise ValueError(f"RunTaskConfig.kappa={self.kappa}: must be > 0")
@@ -251,7 +261,8 @@ class RunTask(CassieEnv):
             self.ramp_steps[ids] = torch.where(ramp, steps.round(), torch.zeros_like(steps))
         self._start_ramp(ids, torch.where(self.ramp_steps[ids] > 0, self.speed_cmd[ids], speed))
         self.ratio[ids] = (r0 + c.ratio_offset * u[:, 0]).clamp(*c.ratio_range)
-        self.freq[ids] = (f0 + c.freq_offset * u[:, 1]).clamp(*c.freq_range)
+        shift = c.slow_freq_shift * (1.0 - speed / c.slow_clock_speed).clamp(0.0, 1.0)
+        self.freq[ids] = (f0 + shift + c.freq_offset * u[:, 1]).clamp(*c.freq_range)
 
     def _start_state(self, ids: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         n = int(ids.numel())
