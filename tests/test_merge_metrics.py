@@ -1,0 +1,51 @@
+"""tools/merge_metrics.py: appending resumed runs and thinning a learning curve."""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+TOOL = Path(__file__).resolve().parents[1] / "tools" / "merge_metrics.py"
+
+
+def load_tool():
+    spec = importlib.util.spec_from_file_location("merge_metrics", TOOL)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def write_curve(path: Path, iterations: range) -> None:
+    with path.open("w", newline="") as f:
+        csv.writer(f).writerows([["iteration", "samples"], *[[i, 10 * i] for i in iterations]])
+
+
+def iterations(path: Path) -> list[int]:
+    with path.open(newline="") as f:
+        return [int(r[0]) for r in list(csv.reader(f))[1:]]
+
+
+def test_merge_appends_only_new_iterations(tmp_path: Path) -> None:
+    tool = load_tool()
+    curve, run = tmp_path / "curve.csv", tmp_path / "run.csv"
+    write_curve(curve, range(1, 6))
+    write_curve(run, range(4, 9))  # resumed from an older checkpoint: 4 and 5 repeat
+    assert tool.merge(curve, [run]) == 3
+    assert iterations(curve) == list(range(1, 9))
+
+
+def test_thin_keeps_every_nth_before_and_all_after(tmp_path: Path) -> None:
+    tool = load_tool()
+    curve = tmp_path / "curve.csv"
+    write_curve(curve, range(1, 46))
+    curve.chmod(0o644)
+    dropped = tool.thin(curve, before=30, every=10)
+    kept = iterations(curve)
+    assert kept == [10, 20, 29, *range(30, 46)]
+    assert dropped == 45 - len(kept)
+    assert curve.stat().st_mode & 0o777 == 0o644  # the atomic rewrite keeps the file's mode
+    with pytest.raises(ValueError, match="EVERY must be >= 1, got 0"):
+        tool.thin(curve, before=30, every=0)
