@@ -47,7 +47,7 @@ def write(curve: Path, header: list[str], rows: list[list[str]]) -> None:
     newline = "\r\n" if b"\r\n" in curve.read_bytes()[:4096] else "\n"  # keep the file's own
     its = [int(r[0]) for r in rows]
     if any(b <= a for a, b in zip(its, its[1:], strict=False)):
-        raise ValueError("merged iterations are not strictly increasing")
+        raise ValueError("the curve's iterations are not strictly increasing")
     fd, tmp = tempfile.mkstemp(dir=curve.parent, suffix=".csv.tmp")
     os.chmod(tmp, curve.stat().st_mode & 0o777)  # mkstemp makes 0600; keep the curve's mode
     with os.fdopen(fd, "w", newline="") as f:
@@ -73,7 +73,8 @@ def thin(curve: Path, before: int, every: int) -> int:
 if __name__ == "__main__":
     if len(sys.argv) == 5 and sys.argv[1] == "--thin":
         n = thin(Path(sys.argv[4]), int(sys.argv[2]), int(sys.argv[3]))
-        sys.exit(print(f"dropped {n} rows of {sys.argv[4]}"))
+        print(f"dropped {n} rows of {sys.argv[4]}")
+        sys.exit(0)
     if len(sys.argv) < 3:
         sys.exit(__doc__)
     n = merge(Path(sys.argv[1]), [Path(p) for p in sys.argv[2:]])
