@@ -18,7 +18,7 @@ from cassie_dash.dash.controller import (
     DashConfig,
     DashController,
 )
-from cassie_dash.dash.phases import GaitPhases, circular_median, estimate_phases
+from cassie_dash.dash.phases import GaitPhases, circular_median, estimate_phases, phase_lock
 from cassie_dash.dash.trials import summarize, wilson
 from cassie_dash.gait.schedule import HandTuned
 
@@ -223,13 +223,15 @@ def test_wilson_interval() -> None:
     assert wilson(25, 25)[1] == 1.0
 
 
-def synthetic_gait(offsets, steps=600, noise=0.0, seed=0):
+def synthetic_gait(offsets, steps=600, noise=0.0, seed=0, step_hz=1.25):
     """Left stance on [0, 0.6) (ratio 0.4), right half a cycle later; GRF = 400 sin bump over
     stance (crossings at 0.05 left-loading, 0.55 right-loading); swing height a sin bump with
-    its apex at 0.8 of the foot's own phase."""
+    its apex at 0.8 of the foot's own phase. The clock runs at 1.25 Hz, the feet at `step_hz`."""
     rng = np.random.default_rng(seed)
-    phase = np.remainder(np.arange(steps)[:, None] * 1.25 * DT + np.asarray(offsets)[None], 1.0)
-    fp = np.stack([phase, np.remainder(phase + 0.5, 1.0)], axis=-1)
+    t = np.arange(steps)[:, None] * DT
+    phase = np.remainder(t * 1.25 + np.asarray(offsets)[None], 1.0)
+    gait = np.remainder(t * step_hz + np.asarray(offsets)[None], 1.0)
+    fp = np.stack([gait, np.remainder(gait + 0.5, 1.0)], axis=-1)
     grf = np.where(fp < 0.6, 400 * np.sin(np.pi * np.minimum(fp, 0.6) / 0.6), 0.0)
     z = np.where(fp >= 0.6, 0.1 * np.sin(np.pi * (fp - 0.6) / 0.4), 0.0) + 0.05
     grf = grf + noise * rng.standard_normal(grf.shape) * (grf > 0)
@@ -245,10 +247,21 @@ def test_phase_estimation_recovers_known_phases() -> None:
     assert est.swing_source == "contact" and min(est.n_swings) > 50
     assert abs(est.start_phase - 0.05) < 0.01 and abs(est.crossing_right - 0.55) < 0.01
     assert all(abs(a - 0.8) < 0.01 for a in est.apex_phase)
+    assert all(lock > 0.98 for lock in est.apex_lock)
     # feet that never unload: the clock's swing windows give the apex instead
     est2 = estimate_phases(phase, grf + 100.0, z, valid, ratio=0.4)
     assert est2.swing_source == "clock" and all(abs(a - 0.8) < 0.02 for a in est2.apex_phase)
     assert abs(circular_median(np.array([0.97, 0.99, 0.01, 0.02, 0.04])) - 0.01) < 1e-9
+
+
+def test_apex_lock_separates_a_gait_on_the_clock_from_one_that_drifts() -> None:
+    assert phase_lock(np.array([0.95, 0.05])) > 0.95 and math.isnan(phase_lock(np.zeros(0)))
+    assert phase_lock(np.arange(40) / 40) < 1e-9  # spread evenly round the circle
+    # feet at 1.375 Hz on the 1.25 Hz clock: the apex drifts 0.125 cycle/s through the clock
+    phase, grf, z = synthetic_gait([0.0, 0.013, 0.29, 0.71], steps=1200, step_hz=1.375)
+    valid = np.ones(phase.shape, dtype=bool)
+    est = estimate_phases(phase, grf, z, valid, ratio=0.4)
+    assert est.swing_source == "contact" and all(lock < 0.3 for lock in est.apex_lock)
 
 
 def test_phases_json_roundtrip(tmp_path) -> None:
@@ -256,6 +269,7 @@ def test_phases_json_roundtrip(tmp_path) -> None:
     ph.save(tmp_path / "phases.json")
     back = GaitPhases.load(tmp_path / "phases.json")
     assert back.start_phase == 0.05 and back.apex_phase == (0.8, 0.79) and back.meta == ph.meta
+    assert all(math.isnan(v) for v in back.apex_lock)  # unmeasured: NaN, also in older files
     with pytest.raises(FileNotFoundError, match="cassie-dash phases"):
         GaitPhases.load(tmp_path / "missing.json")
     with pytest.raises(ValueError, match=r"each in \[0, 1\)"):

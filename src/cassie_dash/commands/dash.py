@@ -110,7 +110,8 @@ def _phases(args: PhasesArgs) -> int:
     print(
         f"start phase {ph.start_phase:.3f} (crossings L {ph.crossing_left:.3f} / "
         f"R {ph.crossing_right:.3f}, n = {ph.n_crossings})  apex L {ph.apex_phase[0]:.3f} "
-        f"R {ph.apex_phase[1]:.3f} ({ph.swing_source}, swings {ph.n_swings})\n"
+        f"R {ph.apex_phase[1]:.3f} ({ph.swing_source}, swings {ph.n_swings}, lock "
+        f"{ph.apex_lock[0]:.2f} / {ph.apex_lock[1]:.2f})\n"
         f"wrote {out}, {grf_png}, {height_png}"
     )
     if args.json:

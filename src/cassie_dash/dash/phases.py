@@ -8,6 +8,10 @@
   phase + 0.5), of the phase of the foot's maximum height within each of its swings. A swing is a
   complete run of steps with the foot unloaded (GRF below `contact_force`); if a foot shows too
   few such swings (a shuffling gait) the clock's swing windows are used instead (recorded).
+* apex lock: per foot, how tightly those apexes cluster on the clock (mean resultant length,
+  [0, 1]). A gait that steps at the clock's rate gives ~1; one that steps at its own rate lets
+  the apex drift through the cycle (~0), and a wait for the apex phase then picks a random foot
+  state. Two swings per foot per cycle (stepping at twice the clock's rate) also give ~0.
 
 Crossing phases are linearly interpolated between policy steps, apexes refined by a parabola
 through the highest sample and its neighbours. The result is stored as JSON next to the policy.
@@ -86,6 +90,10 @@ class GaitPhases:
     """Number of swings found per foot (left, right)."""
     swing_source: str = "contact"
     """'contact' (unloaded runs) or 'clock' (the clock's swing windows; fallback)."""
+    apex_lock: tuple[float, float] = (float("nan"), float("nan"))
+    """Per foot, the mean resultant length of the apex phases in [0, 1]: ~1 when the feet
+    step at the clock's rate, ~0 when the apex drifts through the clock's cycle (NaN: files
+    written before this field existed)."""
     meta: dict[str, Any] = field(default_factory=dict)
     """Provenance: policy path and hash, gait, steps, worlds, the regenerating command."""
 
@@ -123,11 +131,20 @@ class GaitPhases:
             n_crossings=tuple(int(v) for v in raw.get("n_crossings", (0, 0))),
             n_swings=tuple(int(v) for v in raw.get("n_swings", (0, 0))),
             swing_source=str(raw.get("swing_source", "contact")),
+            apex_lock=tuple(float(v) for v in raw.get("apex_lock", (float("nan"),) * 2)),
             meta=dict(raw.get("meta", {})),
         )
 
 
 # --- estimation (pure numpy on (T, N, ...) traces) ------------------------------------------------
+def phase_lock(x: np.ndarray) -> float:
+    """Mean resultant length of phases [cycles]: 1 all equal, ~0 spread uniformly; NaN if empty."""
+    x = np.asarray(x, dtype=np.float64).ravel()
+    if x.size == 0:
+        return float("nan")
+    return float(np.abs(np.exp(2j * np.pi * x).mean()))
+
+
 def circular_median(x: np.ndarray) -> float:
     """Median of phases [cycles] on the circle: unwrapped around the circular mean, in [0, 1)."""
     x = np.asarray(x, dtype=np.float64).ravel()
@@ -236,6 +253,7 @@ def estimate_phases(
         n_crossings=(int(left.size), int(right.size)),
         n_swings=(int(apex[0].size), int(apex[1].size)),
         swing_source=source,
+        apex_lock=(phase_lock(apex[0]), phase_lock(apex[1])),
     )
 
 
