@@ -98,11 +98,11 @@ class FakePolicy:
         return torch.full((obs.shape[0], 10), self.value)
 
 
-def run_fake(strategies, cfg=CFG, fall_at=None, run_value=1.0):
+def run_fake(strategies, cfg=CFG, fall_at=None, run_value=1.0, phases=PHASES):
     env = FakeEnv(len(strategies), fall_at)
     run, stand = FakePolicy(run_value), FakePolicy(0.0)
     ctrl = DashController(
-        env, run, stand, PHASES, cfg, strategies=strategies, place_start=lambda e, x: e.place(x)
+        env, run, stand, phases, cfg, strategies=strategies, place_start=lambda e, x: e.place(x)
     )
     return ctrl.run(), env, run, stand
 
@@ -184,6 +184,24 @@ def test_timeout_when_the_line_is_never_reached() -> None:
     out, _, _, _ = run_fake(["apex"], cfg=cfg, run_value=0.0)  # a "runner" that stands
     assert not bool(out.success[0]) and out.rows()[0]["fail_reason"] == "timeout"
     assert summarize(out)["success"] is False and summarize(out)["time_s"] is None
+
+
+def test_stop_clock_after_the_deceleration_ramp() -> None:
+    """With the phases' stop_freq the clock runs at it from the end of the deceleration ramp to
+    the switch (the apex phases were measured there); before, the schedule's clock."""
+    strategies = ["immediate", "apex", "apex-neg"]
+    out, env, _, _ = run_fake(strategies, phases=replace(PHASES, stop_freq=2.5))
+    assert out.success.all()
+    freq = torch.stack([r["freq"] for r in env.log])  # (steps, worlds)
+    k_settle = ((ev(out, "decelerate") + CFG.decel_s) / DT).round().long()
+    k_sw = (ev(out, "switch") / DT).round().long()
+    for i in range(len(strategies)):
+        assert (freq[: k_settle[i], i] <= 1.875 + 1e-6).all()  # the hand-tuned schedule's
+        assert torch.allclose(freq[k_settle[i] : k_sw[i] + 1, i], torch.tensor(2.5))
+    _, plain, _, _ = run_fake(strategies)
+    assert all((r["freq"] <= 1.875 + 1e-6).all() for r in plain.log)
+    with pytest.raises(ValueError, match=r"stop_freq=9.0 Hz: allowed range \[0.5, 3.0\]"):
+        replace(PHASES, stop_freq=9.0)
 
 
 @pytest.mark.parametrize("accel_gait", ["ramp", "target"])
@@ -270,6 +288,9 @@ def test_phases_json_roundtrip(tmp_path) -> None:
     back = GaitPhases.load(tmp_path / "phases.json")
     assert back.start_phase == 0.05 and back.apex_phase == (0.8, 0.79) and back.meta == ph.meta
     assert all(math.isnan(v) for v in back.apex_lock)  # unmeasured: NaN, also in older files
+    assert back.stop_freq is None  # the schedule's clock, also in older files
+    replace(ph, stop_freq=2.5).save(tmp_path / "stop.json")
+    assert GaitPhases.load(tmp_path / "stop.json").stop_freq == 2.5
     with pytest.raises(FileNotFoundError, match="cassie-dash phases"):
         GaitPhases.load(tmp_path / "missing.json")
     with pytest.raises(ValueError, match=r"each in \[0, 1\)"):
@@ -284,3 +305,27 @@ def test_race_time_out_scales_with_the_speed():
     assert DashConfig(speed=1.0, max_race_s=7.0).race_limit_s == 7.0
     with pytest.raises(ValueError, match="max_race_s"):
         DashConfig(max_race_s=0.0)
+
+
+def test_stop_clock_phases_take_the_apexes_from_the_stop_rollout(monkeypatch) -> None:
+    """measure_phases with stop_freq: start phase from the schedule's stepping in place, apex
+    phases (and lock, swings) from the rollout at the stop clock."""
+    from cassie_dash.dash import phases as P
+
+    def fake(policy, cfg, freq, progress):  # two synthetic gaits: apex at 0.8 or at 0.9
+        ph, grf, z = synthetic_gait([0.0, 0.29])
+        if freq is not None:
+            ph = np.remainder(ph - 0.1, 1.0)  # the same gait 0.1 cycle later on the clock
+        valid = np.ones(ph.shape, dtype=bool)
+        est = estimate_phases(ph, grf, z, valid, ratio=0.4)
+        gait = {"speed": 0.0, "freq": 1.25 if freq is None else freq}
+        return est, P.PhaseTraces(ph, grf, z, valid), gait, 0
+
+    monkeypatch.setattr(P, "_step_in_place", fake)
+    plain, tr = P.measure_phases(None, P.PhaseConfig())
+    stop, tr_stop = P.measure_phases(None, P.PhaseConfig(stop_freq=2.5))
+    assert plain.stop_freq is None and tr.stop is None and stop.stop_freq == 2.5
+    assert stop.start_phase == plain.start_phase
+    shift = np.remainder(np.subtract(stop.apex_phase, plain.apex_phase), 1.0)
+    assert np.allclose(shift, 0.9, atol=0.01)
+    assert tr_stop.stop is not None and stop.meta["stop_gait"]["freq"] == 2.5

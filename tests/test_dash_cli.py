@@ -157,12 +157,14 @@ def test_phases_command_writes_json_and_figures(policies, tmp_path, monkeypatch,
 
     monkeypatch.setattr(P, "measure_phases", fake_measure)
     out = tmp_path / "ph" / "phases.json"
-    assert main(["phases", "--policy", policies["run"], "--out", str(out), "--json"]) == 0
+    argv = ["phases", "--policy", policies["run"], "--out", str(out), "--stop-freq", "2.5"]
+    assert main([*argv, "--json"]) == 0
     res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     back = GaitPhases.load(out)
     assert abs(back.start_phase - 0.05) < 0.01 and res["start_phase"] == back.start_phase
     assert back.meta["policy"]["sha256"] == P.policy_sha256(policies["run"])
     assert "cassie-dash phases --policy" in back.meta["command"]
+    assert "--stop-freq 2.5" in back.meta["command"] and back.meta["config"]["stop_freq"] == 2.5
     for name in ("phases_grf.png", "phases_height.png"):
         assert (out.parent / name).stat().st_size > 1000
 

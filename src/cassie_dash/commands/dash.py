@@ -65,6 +65,9 @@ class PhasesArgs:
     """Seed of the start perturbations."""
     threads: int = 2
     """Simulator threads."""
+    stop_freq: float | None = None
+    """Clock frequency of the dash's stepping in place before the stop [Hz]; the apex phases
+    are measured at it (None: the schedule's 0 m/s frequency)."""
     json: bool = False
     """Print the phases as one JSON object as the last line."""
 
@@ -80,14 +83,15 @@ def _phases(args: PhasesArgs) -> int:
 
     cfg = PhaseConfig(
         steps=args.steps, settle_steps=args.settle, worlds=args.worlds, seed=args.seed,
-        nthread=args.threads,
+        nthread=args.threads, stop_freq=args.stop_freq,
     )  # fmt: skip
     policy = _load_run_policy(args.policy)
     est, tr = measure_phases(policy, cfg, progress=True)
     regen = (
         f"cassie-dash phases --policy {shlex.quote(args.policy)} --steps {args.steps} "
         f"--settle {args.settle} --worlds {args.worlds} --seed {args.seed} "
-        f"--out {shlex.quote(args.out)}"
+        + (f"--stop-freq {args.stop_freq} " if args.stop_freq is not None else "")
+        + f"--out {shlex.quote(args.out)}"
     )
     meta = est.meta | {
         "policy": {"path": args.policy, "sha256": policy_sha256(args.policy)},
@@ -96,22 +100,27 @@ def _phases(args: PhasesArgs) -> int:
     ph = GaitPhases(**{**asdict(est), "meta": meta})
     out = Path(args.out)
     ph.save(out)
-    v = tr.valid
-    phase, grf, z = tr.phase[v], tr.grf[v], tr.foot_z[v]
-    foot_phase = np.stack([phase, np.remainder(phase + 0.5, 1.0)], axis=-1)
+    v, apex_tr = tr.valid, tr.stop or tr
+    phase, grf = tr.phase[v], tr.grf[v]
+    va = apex_tr.valid
+    apex_phase, z = apex_tr.phase[va], apex_tr.foot_z[va]
+    foot_phase = np.stack([apex_phase, np.remainder(apex_phase + 0.5, 1.0)], axis=-1)
     grf_png = out.with_name(f"{out.stem}_grf.png")
     height_png = out.with_name(f"{out.stem}_height.png")
     plot_phase_grf(phase, grf, (ph.crossing_left, ph.crossing_right), grf_png)
     plot_phase_height(foot_phase, z, ph.apex_phase, height_png)
     if est.meta["fell_worlds"]:
         print(
-            f"warning: {est.meta['fell_worlds']}/{args.worlds} worlds fell while stepping in place"
+            f"warning: {est.meta['fell_worlds']} world(s) of {args.worlds} per rollout fell "
+            "while stepping in place"
         )
     print(
         f"start phase {ph.start_phase:.3f} (crossings L {ph.crossing_left:.3f} / "
         f"R {ph.crossing_right:.3f}, n = {ph.n_crossings})  apex L {ph.apex_phase[0]:.3f} "
         f"R {ph.apex_phase[1]:.3f} ({ph.swing_source}, swings {ph.n_swings}, lock "
-        f"{ph.apex_lock[0]:.2f} / {ph.apex_lock[1]:.2f})\n"
+        f"{ph.apex_lock[0]:.2f} / {ph.apex_lock[1]:.2f}"
+        + (f", at the stop clock {ph.stop_freq} Hz" if ph.stop_freq is not None else "")
+        + ")\n"
         f"wrote {out}, {grf_png}, {height_png}"
     )
     if args.json:
@@ -137,6 +146,8 @@ class PosesArgs:
     """Seed of the start perturbations."""
     threads: int = 2
     """Simulator threads."""
+    stop_freq: float | None = None
+    """Clock frequency of the commands <= 0 [Hz] (the phases' stop clock; None: schedule's)."""
     json: bool = False
     """Print {"path", "poses", "bytes"} as the last line."""
 
@@ -149,7 +160,10 @@ def poses_cmd(argv: list[str], prog: str) -> int:
 def _poses(args: PosesArgs) -> int:
     from cassie_dash.dash.poses import PoseConfig, collect_poses, save_poses
 
-    cfg = PoseConfig(steps=args.steps, every=args.every, seed=args.seed, nthread=args.threads)
+    cfg = PoseConfig(
+        steps=args.steps, every=args.every, seed=args.seed, nthread=args.threads,
+        stop_freq=args.stop_freq,
+    )  # fmt: skip
     lib = collect_poses(_load_run_policy(args.policy), cfg, progress=True)
     save_poses(lib, args.out)
     k, size = int(lib["qpos"].shape[0]), Path(args.out).stat().st_size

@@ -7,10 +7,13 @@ Stages (PRIOR_ART §1), each stage's start time logged per world (controller tim
                 the schedule at `speed`, or with `accel_gait='ramp'` at the ramped command);
   2 run         the command holds `speed`, gait from the schedule;
   3 decelerate  the pelvis crossed `distance`: the race clock stops (interpolated between policy
-                steps); the command ramps to 0 (stepping in place) over `decel_s`, then `settle_s`;
+                steps); the command ramps to 0 (stepping in place) over `decel_s`, then `settle_s`
+                (stepping in place at the phases' `stop_freq` clock if set: the apex phases
+                were measured at it);
   4 stop        stop signal: `immediate` switches to the standing policy at once; `apex` waits for
                 a foot's apex phase; `apex-neg` commands `neg_speed` and waits at least `neg_min_s`
-                and then for an apex; the standing policy then holds for `hold_s`.
+                and then for an apex (clock at `stop_freq` until the switch, if set); the
+                standing policy then holds for `hold_s`.
 A trial succeeds if no fall (the task's termination: height, tilt, non-foot contact) happens
 and at the end both feet are loaded, the pelvis speed is below `still_speed` and both feet are
 past the line. Each policy's LSTM state is reset when it takes over, for the switching worlds
@@ -268,6 +271,14 @@ class DashController:
         neg &= self._ev("switch").isnan()
         return torch.where(neg, torch.full_like(speed, c.neg_speed), speed)
 
+    def _stop_clock(self, t: float, freq: torch.Tensor) -> torch.Tensor:
+        """The clock frequency with the phases' stop clock after the deceleration ramp."""
+        f = self.phases.stop_freq
+        if f is None:
+            return freq
+        settled = (self.stage == 3) & (t - self._ev("decelerate") >= self.cfg.decel_s - _EPS)
+        return torch.where(settled | (self.stage == 4), torch.full_like(freq, f), freq)
+
     def step(self) -> None:
         """One policy step of every world."""
         env, t = self.env, self.k * self.dt
@@ -279,6 +290,7 @@ class DashController:
                 self.stage == 1, torch.full_like(speed, self.cfg.speed), gait_speed
             )
         ratio, freq = self.schedule(gait_speed)
+        freq = self._stop_clock(t, freq)
         env.set_commands(speed, ratio, freq)  # also refreshes the observation (phase, commands)
         obs = env.get_observations()["policy"]
         run = self.mode == RUN

@@ -8,6 +8,11 @@
   phase + 0.5), of the phase of the foot's maximum height within each of its swings. A swing is a
   complete run of steps with the foot unloaded (GRF below `contact_force`); if a foot shows too
   few such swings (a shuffling gait) the clock's swing windows are used instead (recorded).
+* stop clock: the dash may step in place at another clock frequency before the stop than the
+  schedule's 0 m/s one (`stop_freq`; a quicker, lower step is easier for the standing policy
+  to catch). The apex phases (and their lock) are then measured at that frequency, the start
+  phase still on the schedule's stepping in place; the file carries the frequency, so the dash
+  waits for the apexes of the gait it actually runs.
 * apex lock: per foot, how tightly those apexes cluster on the clock (mean resultant length,
   [0, 1]). A gait that steps at the clock's rate gives ~1; one that steps at its own rate lets
   the apex drift through the cycle (~0), and a wait for the apex phase then picks a random foot
@@ -21,7 +26,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +34,7 @@ import numpy as np
 import torch
 
 from cassie_dash.gait import clock
+from cassie_dash.gait.schedule import FREQ_RANGE
 from cassie_dash.io import atomic_write_text
 
 PHASES_FORMAT = "cassie_dash.phases/1"
@@ -54,8 +60,12 @@ class PhaseConfig:
     """Seed of the environment's generator (start perturbations)."""
     nthread: int = 2
     """Simulator threads."""
+    stop_freq: float | None = None
+    """Clock frequency of the dash's stepping in place before the stop [Hz]; the apex phases
+    are measured at it. None: the schedule's 0 m/s frequency."""
 
     def __post_init__(self) -> None:
+        check_stop_freq(self.stop_freq, "PhaseConfig.stop_freq")
         checks = {
             "steps": (self.steps, 10, 1_000_000),
             "worlds": (self.worlds, 1, 4096),
@@ -94,10 +104,14 @@ class GaitPhases:
     """Per foot, the mean resultant length of the apex phases in [0, 1]: ~1 when the feet
     step at the clock's rate, ~0 when the apex drifts through the clock's cycle (NaN: files
     written before this field existed)."""
+    stop_freq: float | None = None
+    """Clock frequency [Hz] the apex phases were measured at and the dash steps in place at
+    before the stop (after the deceleration ramp); None: the schedule's 0 m/s frequency."""
     meta: dict[str, Any] = field(default_factory=dict)
     """Provenance: policy path and hash, gait, steps, worlds, the regenerating command."""
 
     def __post_init__(self) -> None:
+        check_stop_freq(self.stop_freq, "GaitPhases.stop_freq")
         values = (self.start_phase, *self.apex_phase)
         if len(self.apex_phase) != 2 or not all(0.0 <= float(v) < 1.0 for v in values):
             raise ValueError(
@@ -132,8 +146,16 @@ class GaitPhases:
             n_swings=tuple(int(v) for v in raw.get("n_swings", (0, 0))),
             swing_source=str(raw.get("swing_source", "contact")),
             apex_lock=tuple(float(v) for v in raw.get("apex_lock", (float("nan"),) * 2)),
+            stop_freq=None if raw.get("stop_freq") is None else float(raw["stop_freq"]),
             meta=dict(raw.get("meta", {})),
         )
+
+
+def check_stop_freq(freq: float | None, name: str) -> None:
+    """A stop clock frequency must be None or inside the schedule's frequency range."""
+    lo, hi = FREQ_RANGE
+    if freq is not None and not (lo <= freq <= hi):
+        raise ValueError(f"{name}={freq} Hz: allowed range [{lo}, {hi}] (or None)")
 
 
 # --- estimation (pure numpy on (T, N, ...) traces) ------------------------------------------------
@@ -275,20 +297,21 @@ class PhaseTraces:
     grf: np.ndarray  # (T, N, 2) vertical
     foot_z: np.ndarray  # (T, N, 2)
     valid: np.ndarray  # (T, N) bool
+    stop: PhaseTraces | None = None
+    """The rollout at the stop clock the apex phases came from (None: these traces)."""
 
 
-def measure_phases(
-    policy: Any, cfg: PhaseConfig = PhaseConfig(), progress: bool = False
-) -> tuple[GaitPhases, PhaseTraces]:
-    """Step in place (command 0 m/s, hand-tuned gait at 0 m/s) and estimate the phases."""
+def _step_in_place(policy: Any, cfg: PhaseConfig, freq: float | None, progress: bool):
+    """Roll the policy out at 0 m/s (hand-tuned gait, clock at `freq` if given) and estimate."""
     from cassie_dash.analysis.rollout import eval_config, rollout
     from cassie_dash.gait.schedule import HandTuned
     from cassie_dash.tasks.run import RunTask
 
     env = RunTask(eval_config(cfg.worlds, seed=cfg.seed, nthread=cfg.nthread))
     speed = torch.zeros(cfg.worlds)
-    ratio, freq = HandTuned()(speed)
-    tr = rollout(policy, env, speed, ratio, freq, cfg.steps, progress=progress)
+    ratio, f = HandTuned()(speed)
+    f = f if freq is None else torch.full_like(f, freq)
+    tr = rollout(policy, env, speed, ratio, f, cfg.steps, progress=progress)
     valid = tr.alive.numpy().copy()
     valid[: cfg.settle_steps] = False
     traces = PhaseTraces(
@@ -301,9 +324,23 @@ def measure_phases(
         traces.phase, traces.grf, traces.foot_z, valid, float(ratio[0]),
         cfg.contact_force, cfg.min_swing_steps,
     )  # fmt: skip
-    meta = {
-        "gait": {"speed": 0.0, "ratio": float(ratio[0]), "freq": float(freq[0])},
-        "config": asdict(cfg),
-        "fell_worlds": int(tr.fell.sum()),
-    }
+    gait = {"speed": 0.0, "ratio": float(ratio[0]), "freq": float(f[0])}
+    return est, traces, gait, int(tr.fell.sum())
+
+
+def measure_phases(
+    policy: Any, cfg: PhaseConfig = PhaseConfig(), progress: bool = False
+) -> tuple[GaitPhases, PhaseTraces]:
+    """Step in place (command 0 m/s, hand-tuned gait at 0 m/s) and estimate the phases; with
+    `cfg.stop_freq` a second rollout at that clock gives the apex phases (`traces.stop`)."""
+    est, traces, gait, fell = _step_in_place(policy, cfg, None, progress)
+    meta: dict[str, Any] = {"gait": gait, "config": asdict(cfg), "fell_worlds": fell}
+    if cfg.stop_freq is not None:
+        stop, stop_tr, stop_gait, stop_fell = _step_in_place(policy, cfg, cfg.stop_freq, progress)
+        traces.stop = stop_tr
+        est = replace(
+            est, apex_phase=stop.apex_phase, n_swings=stop.n_swings,
+            swing_source=stop.swing_source, apex_lock=stop.apex_lock, stop_freq=cfg.stop_freq,
+        )  # fmt: skip
+        meta |= {"stop_gait": stop_gait, "fell_worlds": fell + stop_fell}
     return GaitPhases(**{**asdict(est), "meta": meta}), traces

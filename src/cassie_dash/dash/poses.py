@@ -4,7 +4,8 @@ The standing task starts from these (`StandTaskConfig.pose_library`, read by
 `tasks.stand.load_pose_library`), so the standing policy learns to plant the feet from the
 states the dash hands it. One world per command (stepping in place at 0 m/s, a small negative
 command, slow walking up to 1 m/s), hand-tuned gait at each command; after a settle, every
-`every`-th step of each world still standing is kept. Stored as a compressed .npz (< 1 MB):
+`every`-th step of each world still standing is kept. With `stop_freq` the worlds at commands
+<= 0 step at the dash's stop clock. Stored as a compressed .npz (< 1 MB):
 qpos (K, 35), qvel (K, 32), phase (K,), command (K,), ratio (K,), freq (K,) (float32).
 """
 
@@ -17,6 +18,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from cassie_dash.dash.phases import check_stop_freq
 from cassie_dash.io import atomic_write
 
 
@@ -38,8 +40,12 @@ class PoseConfig:
     """Seed of the environment's generator."""
     nthread: int = 2
     """Simulator threads."""
+    stop_freq: float | None = None
+    """Clock frequency of the commands <= 0 [Hz] (the dash's stop clock, `GaitPhases.stop_freq`,
+    so the standing policy learns from the states the stop hands it); None: the schedule's."""
 
     def __post_init__(self) -> None:
+        check_stop_freq(self.stop_freq, "PoseConfig.stop_freq")
         if not self.commands:
             raise ValueError("PoseConfig.commands: need at least one command")
         bad = [v for v in self.commands if not -1.0 <= v <= 1.0]
@@ -73,6 +79,8 @@ def collect_poses(
     env = RunTask(eval_config(n, seed=cfg.seed, nthread=cfg.nthread))
     env.auto_reset = False
     ratio, freq = HandTuned()(cmd.clamp(min=0.0))
+    if cfg.stop_freq is not None:
+        freq = torch.where(cmd <= 0.0, torch.full_like(freq, cfg.stop_freq), freq)
     env.set_commands(cmd, ratio, freq)
     obs = env.reset()["policy"]
     policy.reset()
