@@ -5,11 +5,16 @@
 # Outputs under OUT (default runs/post); each step's last stdout line (JSON) in OUT/<step>.json.
 # Not yet run end to end (written in session 9, when nothing was shipped); the same steps took
 # ~15 min on 2 idle cores in session 8. Copy into docs/ and policies/ by hand what is shipped.
-# Usage: tools/post_ship.sh [OUT]
+# STOP_FREQ (default 2.5 Hz; "none" for the schedule's clock): the dash's stop clock, passed to
+# `phases` and `poses` (docs/RESULTS.md, session 18).
+# Usage: [STOP_FREQ=F] tools/post_ship.sh [OUT]
 set -euo pipefail
 OUT=${1:-runs/post}
 CD=${CASSIE_DASH:-.venv/bin/cassie-dash}
 mkdir -p "$OUT"
+STOP_FREQ=${STOP_FREQ:-2.5}
+STOP=()
+[ "$STOP_FREQ" = none ] || STOP=(--stop-freq "$STOP_FREQ")
 step() {  # step NAME ARGS...: run a command, keep its log and its last line
   local name=$1
   shift
@@ -18,8 +23,8 @@ step() {  # step NAME ARGS...: run a command, keep its log and its last line
   tail -1 "$OUT/$name.log" > "$OUT/$name.json"
   cut -c1-300 "$OUT/$name.json"
 }
-step phases phases --policy policies/run --out policies/run/phases.json --json
-step poses poses --policy policies/run --out policies/poses.npz --json
+step phases phases --policy policies/run "${STOP[@]}" --out policies/run/phases.json --json
+step poses poses --policy policies/run "${STOP[@]}" --out policies/poses.npz --json
 step stand eval stand --json
 step judged eval run --speeds 0,1,2,3,4,5 --seconds 13 --json
 step dr20 eval run --speeds 3,4 --seconds 13 --dr --episodes 20 --json
