@@ -28,11 +28,11 @@ class DashConfig:
     speed: float = 4.0
     """Target speed command [m/s], in (0, 5] (the running policy's training range)."""
     stop: str = "apex"
-    """Stop strategy: 'immediate', 'apex' or 'apex-neg'. Default 'apex': the best of the three
-    in the stop study of the shipped policies (docs/RESULTS.md, session 8: 22/25 at 4 and at
-    5 m/s, vs 18/25 and 20/25 for 'immediate', 14/25 and 22/25 for 'apex-neg', the paper's
-    best). Re-run `--study-stop` whenever a policy changes: the ranking has changed with the
-    policies before."""
+    """Stop strategy: 'immediate', 'apex' or 'apex-neg'. Default 'apex': never worse than the
+    others in the stop studies of the shipped policies (docs/RESULTS.md, session 18: 25/25 at
+    4 and at 5 m/s, as 'immediate'; 'apex-neg', the paper's best, 22/25 and 25/25). Re-run
+    `--study-stop` whenever a policy changes: the ranking has changed with the policies
+    before."""
     schedule: str = "hand"
     """Gait schedule: 'hand', 'optimized' (cubic fit), 'table' (per-speed top-5 means) or a
     schedule JSON file."""
