@@ -329,3 +329,19 @@ def test_stop_clock_phases_take_the_apexes_from_the_stop_rollout(monkeypatch) ->
     shift = np.remainder(np.subtract(stop.apex_phase, plain.apex_phase), 1.0)
     assert np.allclose(shift, 0.9, atol=0.01)
     assert tr_stop.stop is not None and stop.meta["stop_gait"]["freq"] == 2.5
+
+
+def test_dash_start_faces_down_the_track() -> None:
+    """The trials start at x0, y = 0, at rest, heading +x; they differ by the hip joints."""
+    from cassie_dash.dash.controller import place_at_start
+    from cassie_dash.dash.trials import make_dash_env
+    from cassie_dash.tasks.env import HIP_QPOS_IDX
+
+    env = make_dash_env(3, nthread=1)
+    place_at_start(env, -0.5)
+    s = env.sim.read()
+    assert torch.allclose(s.qpos[:, 3:7], torch.tensor([1.0, 0.0, 0.0, 0.0]).expand(3, 4))
+    assert torch.allclose(s.qpos[:, :2], torch.tensor([-0.5, 0.0]).expand(3, 2))
+    assert float(s.qvel.abs().max()) == 0.0
+    hips = s.qpos[:, list(HIP_QPOS_IDX)]
+    assert not torch.allclose(hips[0], hips[1])

@@ -47,7 +47,10 @@ _EPS = 1e-6
 
 
 def place_at_start(env: Any, x0: float, source: torch.Tensor | None = None) -> None:
-    """Reset every world, then move the pelvis to x = x0, y = 0 at rest (start behind the line).
+    """Reset every world, then move the pelvis to x = x0, y = 0 at rest, facing down the track
+    (start behind the line). The reset's hip-joint perturbations are kept (trials differ by
+    them); its heading noise is not: a start turned by yaw would lengthen the course to
+    100 / cos(yaw) m and carry the robot out of its lane.
 
     `source` (N,) optionally gives world i the start pose of world source[i] (paired trials)."""
     env.reset()
@@ -57,6 +60,7 @@ def place_at_start(env: Any, x0: float, source: torch.Tensor | None = None) -> N
     if source is not None:
         qpos = qpos[source]
     qpos[:, 0], qpos[:, 1] = x0, 0.0
+    qpos[:, 3:7] = torch.tensor([1.0, 0.0, 0.0, 0.0], dtype=qpos.dtype)  # heading 0 (+x)
     env.sim.reset(torch.arange(n), qpos, qvel, env.neutral.expand(n, 10))
     env.prev_base_vel = torch.zeros(n, 3)
     env._state = env._make_state(env.sim.read())

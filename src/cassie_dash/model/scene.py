@@ -10,16 +10,17 @@ from __future__ import annotations
 from cassie_dash.model.constants import FLOOR_GEOM
 from cassie_dash.model.geometry import FLOOR_BITS
 
-#: Track extent along x [m] and width along y [m].
+#: Track extent along x [m] and width along y [m] (drawn floor; wider than the lanes: a dash
+#: drifts ~3 m sideways over 100 m, since the running policy has no heading command).
 TRACK_X = (-10.0, 130.0)
-TRACK_WIDTH = 10.0
+TRACK_WIDTH = 30.0
 #: Start and finish line positions along x [m].
 START_X = 0.0
 FINISH_X = 100.0
 #: Lane width [m] (standard athletics lane).
 LANE_WIDTH = 1.22
 #: Number of lanes drawn (odd, so that the robot at y = 0 runs in the middle of a lane).
-N_LANES = 7
+N_LANES = 11
 #: Name of the camera that follows the pelvis.
 TRACK_CAMERA = "track"
 
