@@ -18,9 +18,11 @@ from cassie_dash.dash.controller import (
     DashConfig,
     DashController,
 )
+from cassie_dash.dash.config import REASONS
 from cassie_dash.dash.phases import GaitPhases, circular_median, estimate_phases, phase_lock
 from cassie_dash.dash.trials import summarize, wilson
 from cassie_dash.gait.schedule import HandTuned
+from cassie_dash.model.geometry import FOOT_REACH
 
 DT = 0.025
 CFG = DashConfig(
@@ -53,6 +55,7 @@ class FakeEnv:
     def place(self, x0: float) -> None:
         self._state.base_pos[:, 0] = x0
         self._state.base_pos[:, 2] = 1.0
+        self._state.foot_pos[:, :, 0] = x0
 
     def set_commands(self, speed, ratio, freq) -> None:
         self.speed_cmd, self.freq = speed.clone(), freq.clone()
@@ -109,6 +112,27 @@ def run_fake(strategies, cfg=CFG, fall_at=None, run_value=1.0, phases=PHASES):
 
 def ev(out, name: str) -> torch.Tensor:
     return out.times[:, EVENTS.index(name)]
+
+
+def test_a_foot_over_the_start_line_is_a_false_start() -> None:
+    """World 1's right foot reaches the line at the start signal: it fails as a false start
+    and never runs; world 0, with both feet a hair behind, races."""
+
+    def place(env: FakeEnv, x0: float) -> None:
+        env.place(x0)
+        env._state.foot_pos[0, :, 0] = -FOOT_REACH - 1e-3
+        env._state.foot_pos[1, 1, 0] = -FOOT_REACH + 1e-3
+
+    env = FakeEnv(2)
+    run, stand = FakePolicy(1.0), FakePolicy(0.0)
+    cfg = replace(CFG, stand_s=0.0)  # the signal comes before a step could move the feet
+    ctrl = DashController(env, run, stand, PHASES, cfg, place_start=place)
+    out = ctrl.run()
+    assert out.success.tolist() == [True, False]
+    assert REASONS[int(out.reason[1])] == "false-start"
+    assert torch.isnan(out.times[1, EVENTS.index("accelerate")])
+    assert not torch.isfinite(out.finish_time[1]) and torch.isfinite(out.finish_time[0])
+    assert out.rows()[1]["fail_reason"] == "false-start"
 
 
 def test_every_stage_is_reached_and_timed() -> None:
@@ -299,8 +323,8 @@ def test_phases_json_roundtrip(tmp_path) -> None:
 
 def test_race_time_out_scales_with_the_speed():
     """The default time-out leaves a slow dash time to finish (100 m at 1 m/s needs 100 s)."""
-    assert DashConfig(speed=1.0).race_limit_s == pytest.approx(2 * (100.0 + 2.0))
-    assert DashConfig(speed=5.0).race_limit_s == pytest.approx(44.0)
+    assert DashConfig(speed=1.0, accel_s=2.0).race_limit_s == pytest.approx(2 * (100.0 + 2.0))
+    assert DashConfig(speed=5.0, accel_s=2.0).race_limit_s == pytest.approx(44.0)
     assert DashConfig(speed=5.0, distance=1.0).race_limit_s == 30.0
     assert DashConfig(speed=1.0, max_race_s=7.0).race_limit_s == 7.0
     with pytest.raises(ValueError, match="max_race_s"):

@@ -16,9 +16,10 @@ EVENTS = ("stand", "accelerate", "run", "decelerate", "stop", "switch", "end")
 """Columns of `DashOutcome.times`: the five stage starts, the standing takeover, the end."""
 STOP_STRATEGIES = ("immediate", "apex", "apex-neg")
 ACCEL_GAITS = ("ramp", "target")
-REASONS = ("", "fell", "timeout", "short", "contact", "moving")
+REASONS = ("", "fell", "timeout", "short", "contact", "moving", "false-start")
 """Failure reasons (code = index): none, fell, never finished, a foot not past the line, a foot
-unloaded at the end, pelvis still moving at the end."""
+unloaded at the end, pelvis still moving at the end, a foot on or over the start line at the
+start signal."""
 
 
 @dataclass(frozen=True)
@@ -38,12 +39,21 @@ class DashConfig:
     schedule JSON file."""
     distance: float = 100.0
     """Finish line: pelvis x [m]."""
-    start_x: float = -0.5
-    """Pelvis start x [m] (feet behind the start line at x = 0)."""
+    start_x: float = -0.2
+    """Pelvis start x [m]. Both feet must be wholly behind the start line (x = 0) at the start
+    signal, or the trial fails as a false start. -0.2: over 25 reset poses, with and without
+    randomization, a foot's centre ends the standing stage at most 0.041 m ahead of this
+    (reset hip perturbations and the standing policy's drift) and the foot reaches 0.1 m
+    beyond its centre, so the feet stay >= 5 cm behind the line (docs/RESULTS.md, session 19;
+    -0.5 before, 0.4 m behind the line)."""
     stand_s: float = 2.0
     """Stage 1: standing before the start signal [s]."""
-    accel_s: float = 2.0
-    """Stage 2: duration of the linear speed-command ramp 0 -> speed [s]."""
+    accel_s: float = 1.0
+    """Stage 2: duration of the linear speed-command ramp 0 -> speed [s]. Default 1.0: 25
+    perturbed trials at 5 m/s with the shipped policies (docs/RESULTS.md, session 19) all
+    succeed at every ramp tried and finish in a median 22.13 / 21.97 / 21.93 / 22.04 s with
+    0 / 0.5 / 1 / 2 s: the start is limited by the policy's own acceleration, and a step
+    command (in its training, as are ramps) starts slower than a 1 s ramp. 2.0 before."""
     accel_gait: str = "target"
     """Stage 2: gait inputs during the ramp: 'target' (the schedule at the target speed from the
     start signal on, as `eval run` ramps) or 'ramp' (the schedule at the ramped command).

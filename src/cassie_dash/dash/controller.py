@@ -2,9 +2,11 @@
 
 Stages (PRIOR_ART §1), each stage's start time logged per world (controller time, 0 = start):
   0 stand       the standing policy holds Cassie behind the start line for `stand_s`;
-  1 accelerate  start signal: the race clock starts; the running policy takes over at the start
-                phase; the speed command ramps 0 -> `speed` over `accel_s` (gait inputs from
-                the schedule at `speed`, or with `accel_gait='ramp'` at the ramped command);
+  1 accelerate  start signal: a world with a foot on or over the line (foot site x +
+                FOOT_REACH >= 0) fails as a false start; the race clock starts; the running
+                policy takes over at the start phase; the speed command ramps 0 -> `speed`
+                over `accel_s` (gait inputs from the schedule at `speed`, or with
+                `accel_gait='ramp'` at the ramped command);
   2 run         the command holds `speed`, gait from the schedule;
   3 decelerate  the pelvis crossed `distance`: the race clock stops (interpolated between policy
                 steps); the command ramps to 0 (stepping in place) over `decel_s`, then `settle_s`
@@ -40,6 +42,7 @@ from cassie_dash.dash.config import (
 )
 from cassie_dash.dash.phases import GaitPhases
 from cassie_dash.gait.schedule import FREQ_RANGE, GaitSchedule, resolve
+from cassie_dash.model.geometry import FOOT_REACH
 
 RUN, STAND = 0, 1
 """Active policy codes (`DashController.mode`)."""
@@ -224,6 +227,10 @@ class DashController:
         """Stage changes due at time t (in stage order, so zero-length stages chain)."""
         c, act = self.cfg, self.active
         go = act & (self.stage == 0) & (t >= c.stand_s - _EPS)
+        if bool(go.any()):
+            over = (self.env._state.foot_pos[:, :, 0] + FOOT_REACH >= 0.0).any(-1)
+            self._fail(go & over, "false-start")
+            go &= ~over
         self.stage[go] = 1
         self._set_ev("accelerate", go, t)
         self._switch(go, RUN)

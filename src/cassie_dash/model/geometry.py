@@ -10,6 +10,7 @@ capsules per leg (collide with the floor and with the other leg, never with thei
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from cassie_dash.model.bodies import Vec3
@@ -63,6 +64,11 @@ FOOT_TOE: Vec3 = (-0.052821, 0.092622, 0.0)
 FOOT_HEEL: Vec3 = (0.069746, -0.010224, 0.0)
 #: Capsule centre (the ``*-foot`` site).
 FOOT_CENTER: Vec3 = (0.0084625, 0.041199, 0.0)
+#: Foot capsule radius [m].
+FOOT_RADIUS = 0.02
+#: Farthest point of the foot capsule from its centre, in any direction [m] (half the axis
+#: plus the radius): a foot site at x is wholly behind a line at x + FOOT_REACH.
+FOOT_REACH = 0.5 * math.dist(FOOT_TOE, FOOT_HEEL) + FOOT_RADIUS
 #: IMU site on the pelvis.
 IMU_POS: Vec3 = (0.03155, 0.0, -0.07996)
 
@@ -98,7 +104,7 @@ def _leg_colliders(side: str, s: float) -> tuple[Collider, ...]:
             f"{side}-foot-col",
             f"{side}-foot",
             "capsule",
-            0.02,
+            FOOT_RADIUS,
             fromto=(*FOOT_TOE, *FOOT_HEEL),
             bits=bits,
             condim=3,
