@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import torch
 
+from cassie_dash.dash.config import REASONS
 from cassie_dash.dash.controller import (
     EVENTS,
     STAGES,
@@ -18,7 +19,6 @@ from cassie_dash.dash.controller import (
     DashConfig,
     DashController,
 )
-from cassie_dash.dash.config import REASONS
 from cassie_dash.dash.phases import GaitPhases, circular_median, estimate_phases, phase_lock
 from cassie_dash.dash.trials import summarize, wilson
 from cassie_dash.gait.schedule import HandTuned
