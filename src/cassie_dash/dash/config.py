@@ -30,8 +30,8 @@ class DashConfig:
     """Target speed command [m/s], in (0, 5] (the running policy's training range)."""
     stop: str = "apex"
     """Stop strategy: 'immediate', 'apex' or 'apex-neg'. Default 'apex': never worse than the
-    others in the stop studies of the shipped policies (docs/RESULTS.md, session 18: 25/25 at
-    4 and at 5 m/s, as 'immediate'; 'apex-neg', the paper's best, 22/25 and 25/25). Re-run
+    others in the stop studies of the shipped policies (docs/RESULTS.md, session 19: 25/25 at
+    4 and at 5 m/s, as 'immediate'; 'apex-neg', the paper's best, 17/25 and 9/25). Re-run
     `--study-stop` whenever a policy changes: the ranking has changed with the policies
     before."""
     schedule: str = "hand"
