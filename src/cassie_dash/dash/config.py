@@ -31,7 +31,8 @@ class DashConfig:
     stop: str = "apex"
     """Stop strategy: 'immediate', 'apex' or 'apex-neg'. Default 'apex': never worse than the
     others in the stop studies of the shipped policies (docs/RESULTS.md, session 19: 25/25 at
-    4 and at 5 m/s, as 'immediate'; 'apex-neg', the paper's best, 17/25 and 9/25). Re-run
+    4 and at 5 m/s, as 'immediate' and 'apex-neg', the paper's best; with the stand policy
+    before its fine-tune on the shipped run policy's poses, apex-neg 17/25 and 9/25). Re-run
     `--study-stop` whenever a policy changes: the ranking has changed with the policies
     before."""
     schedule: str = "hand"
