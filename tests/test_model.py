@@ -398,3 +398,13 @@ def test_right_leg_is_the_mirror_of_the_left_at_qpos0():
     for kp, kc in ((1, 1), (1, 2), (2, 2)):  # S_p (S_p R S_c) S_c = R
         twice = mirror_quat(mirror_quat(q, kp, kc), kp, kc)
         assert min(np.abs(np.subtract(twice, q)).max(), np.abs(np.add(twice, q)).max()) < 1e-12
+
+
+def test_foot_reach_is_the_built_foot_capsules_reach(model: mujoco.MjModel) -> None:
+    """The dash's start-line rule uses FOOT_REACH: the built capsule's half length + radius."""
+    from cassie_dash.model.geometry import FOOT_REACH
+
+    for name in C.FOOT_GEOMS:
+        g = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, name)
+        assert model.geom_type[g] == mujoco.mjtGeom.mjGEOM_CAPSULE
+        assert pytest.approx(model.geom_size[g, 0] + model.geom_size[g, 1], abs=1e-6) == FOOT_REACH

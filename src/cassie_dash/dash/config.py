@@ -43,15 +43,15 @@ class DashConfig:
     start_x: float = -0.2
     """Pelvis start x [m]. Both feet must be wholly behind the start line (x = 0) at the start
     signal, or the trial fails as a false start. -0.2: over 25 reset poses, with and without
-    randomization, a foot's centre ends the standing stage at most 0.041 m ahead of this
-    (reset hip perturbations and the standing policy's drift) and the foot reaches 0.1 m
+    randomization, a foot's centre ends the standing stage at most 0.045 m ahead of this
+    (reset hip perturbations and the shipped standing policy's drift) and the foot reaches 0.1 m
     beyond its centre, so the feet stay >= 5 cm behind the line (docs/RESULTS.md, session 19;
     -0.5 before, 0.4 m behind the line)."""
     stand_s: float = 2.0
     """Stage 1: standing before the start signal [s]."""
     accel_s: float = 1.0
     """Stage 2: duration of the linear speed-command ramp 0 -> speed [s]. Default 1.0: 25
-    perturbed trials at 5 m/s with the shipped policies (docs/RESULTS.md, session 19) all
+    perturbed trials at 5 m/s with session 18's policies (docs/RESULTS.md, session 19) all
     succeed at every ramp tried and finish in a median 22.13 / 21.97 / 21.93 / 22.04 s with
     0 / 0.5 / 1 / 2 s: the start is limited by the policy's own acceleration, and a step
     command (in its training, as are ramps) starts slower than a 1 s ramp. 2.0 before."""
