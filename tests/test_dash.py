@@ -196,6 +196,38 @@ def test_fall_mid_run_is_a_failure_at_that_stage() -> None:
     assert s["success"] == 0.5 and s["n_success"] == 1
 
 
+class SwayEnv(FakeEnv):
+    """FakeEnv whose standing worlds move sideways: world 0 sways (y = A sin, one period per
+    0.2 s: peak speed 0.31 m/s, no net motion), world 1 drifts at 0.1 m/s, world 2 is still."""
+
+    def step(self, action: torch.Tensor):
+        out = super().step(action)
+        stand = action[:, 0] <= 0.5
+        w = 2 * math.pi / 0.2
+        sway_y, sway_v = 0.01 * math.sin(w * self.k * DT), 0.01 * w * math.cos(w * self.k * DT)
+        y = torch.tensor([sway_y, self._state.base_pos[1, 1] + 0.1 * DT, 0.0])
+        v = torch.tensor([sway_v, 0.1, 0.0])
+        self._state.base_pos[:, 1] = torch.where(stand, y, self._state.base_pos[:, 1])
+        self._state.base_vel_h[:, 1] = torch.where(stand, v, 0.0)
+        return out
+
+
+@pytest.mark.parametrize(
+    "window, expect", [(0.2, [True, False, True]), (0.0, [False, False, True])]
+)
+def test_stillness_is_judged_over_a_window(window: float, expect: list[bool]) -> None:
+    """Sway with the feet planted passes the windowed test (and fails the one-sample one);
+    a steady drift fails both."""
+    env = SwayEnv(3)
+    cfg = replace(CFG, still_window_s=window)
+    ctrl = DashController(
+        env, FakePolicy(1.0), FakePolicy(0.0), PHASES, cfg, place_start=lambda e, x: e.place(x)
+    )
+    out = ctrl.run()
+    assert out.success.tolist() == expect
+    assert REASONS[int(out.reason[1])] == "moving"
+
+
 def test_lstm_reset_only_for_switching_worlds() -> None:
     _, _, run, stand = run_fake(["immediate", "apex-neg", "immediate"])
     assert run.resets[0] is None and stand.resets[0] is None  # start: fresh state everywhere
@@ -249,6 +281,7 @@ def test_gait_inputs_during_the_start_ramp(accel_gait: str) -> None:
         ("speed", 0.0, "speed=0.0"),
         ("stop", "sideways", "stop='sideways': allowed immediate, apex, apex-neg"),
         ("neg_speed", 0.5, r"neg_speed=0.5: allowed range \[-1.0, 0.0\]"),
+        ("still_window_s", -1.0, r"still_window_s=-1.0: allowed range \[0.0, 600.0\]"),
     ],
 )
 def test_bad_config_is_rejected(field: str, value, match: str) -> None:

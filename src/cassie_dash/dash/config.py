@@ -77,7 +77,14 @@ class DashConfig:
     """A trial not past the finish line this long after the start signal fails [s]; default
     (None): twice the ideal race time at the target speed plus the ramp, at least 30 s."""
     still_speed: float = 0.05
-    """Success: pelvis speed at the end below this [m/s]."""
+    """Success: the pelvis's mean horizontal speed over the last `still_window_s` of the hold
+    (net displacement / time) below this [m/s]."""
+    still_window_s: float = 1.0
+    """Success: window of the stillness test [s] (0: the speed at the last step). A window,
+    not one sample: under randomization a standing Cassie sways at up to 0.08 m/s with both
+    feet planted (3 of 25 randomized 4 m/s trials failed a one-sample test at the end, their
+    forward speed within +-0.08 m/s over the last 2 s; docs/RESULTS.md, session 20), while a
+    robot stepping or drifting moves its pelvis net."""
     contact_force: float = 20.0
     """Success: each foot's vertical GRF at the end above this [N]."""
 
@@ -100,6 +107,7 @@ class DashConfig:
             "hold_s": (self.hold_s, 0.0, 600.0),
             "max_race_s": (self.race_limit_s, 0.1, 3600.0),
             "still_speed": (self.still_speed, 0.0, 10.0),
+            "still_window_s": (self.still_window_s, 0.0, 600.0),
             "contact_force": (self.contact_force, 0.0, 1000.0),
         }
         for name, (v, lo, hi) in checks.items():

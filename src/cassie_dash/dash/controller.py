@@ -17,9 +17,10 @@ Stages (PRIOR_ART §1), each stage's start time logged per world (controller tim
                 and then for an apex (clock at `stop_freq` until the switch, if set); the
                 standing policy then holds for `hold_s`.
 A trial succeeds if no fall (the task's termination: height, tilt, non-foot contact) happens
-and at the end both feet are loaded, the pelvis speed is below `still_speed` and both feet are
-past the line. Each policy's LSTM state is reset when it takes over, for the switching worlds
-only. Per step the controller reads `env._state` (base_pos, base_vel_h, foot_pos, foot_force).
+and at the end both feet are loaded, the pelvis's mean speed over the last `still_window_s`
+is below `still_speed` and both feet are past the line. Each policy's LSTM state is reset when
+it takes over, for the switching worlds only. Per step the controller reads `env._state`
+(base_pos, base_vel_h, foot_pos, foot_force).
 """
 
 from __future__ import annotations
@@ -156,6 +157,8 @@ class DashController:
         self.times = torch.full((n, len(EVENTS)), float("nan"))
         self.finish_time = torch.full((n,), float("nan"))
         self.success = torch.zeros(n, dtype=torch.bool)
+        self._still_ref = torch.full((n, 2), float("nan"))  # pelvis xy at the window's start
+        self._still_t = torch.full((n,), float("nan"))
         self.k = 0
         self._rec: dict[str, list[torch.Tensor]] = {f: [] for f in DashRecord.__annotations__}
 
@@ -248,20 +251,29 @@ class DashController:
         go = now | (waiting & ready & self._at_apex(self._phase_prev, self.env.phase))
         self._set_ev("switch", go, t)
         self._switch(go, STAND)
-        go = act & (self.stage == 4) & (t - self._ev("switch") >= c.hold_s - _EPS)
+        held = t - self._ev("switch")
+        window_start = max(0.0, c.hold_s - c.still_window_s)
+        snap = act & (self.stage == 4) & self._still_t.isnan() & (held >= window_start - _EPS)
+        if bool(snap.any()):
+            self._still_ref[snap] = self.env._state.base_pos[snap, :2]
+            self._still_t[snap] = t
+        go = act & (self.stage == 4) & (held >= c.hold_s - _EPS)
         if bool(go.any()):
-            self._judge(go)
+            self._judge(go, t)
             self.stage[go] = DONE
             self._set_ev("end", go, t)
         late = act & ((self.stage == 1) | (self.stage == 2))
         self._fail(late & (t - self._ev("accelerate") > c.race_limit_s), "timeout")
 
-    def _judge(self, mask: torch.Tensor) -> None:
-        """Success test at the end of the hold for worlds `mask`."""
+    def _judge(self, mask: torch.Tensor, t: float) -> None:
+        """Success test at the end of the hold (time t) for worlds `mask`."""
         c, st = self.cfg, self.env._state
         past = (st.foot_pos[:, :, 0] > c.distance).all(-1) & (st.base_pos[:, 0] > c.distance)
         loaded = (st.foot_force[:, :, 2] > c.contact_force).all(-1)
-        still = st.base_vel_h.norm(dim=-1) < c.still_speed
+        span = t - self._still_t
+        net = (st.base_pos[:, :2] - self._still_ref).norm(dim=-1) / span.clamp(min=_EPS)
+        speed = torch.where(span > _EPS, net, st.base_vel_h.norm(dim=-1))
+        still = speed < c.still_speed
         self._fail(mask & ~still, "moving")
         self._fail(mask & ~loaded, "contact")
         self._fail(mask & ~past, "short")
