@@ -44,6 +44,32 @@ def test_eval_run_bad_input(random_policy: str, capsys) -> None:
     assert main(["eval", "run", "--policy", "/nonexistent/policy"]) == 2
 
 
+def test_eval_run_randomization_ranges(random_policy: str, capsys, monkeypatch) -> None:
+    """`--randomization.*` reaches the evaluation's env with --dr; a bad range is refused."""
+    from cassie_dash.tasks import run as run_mod
+
+    seen = []
+    init = run_mod.RunTask.__init__
+
+    def spy(self, cfg, *a, **k):
+        seen.append(cfg.randomization)
+        init(self, cfg, *a, **k)
+
+    monkeypatch.setattr(run_mod.RunTask, "__init__", spy)
+    argv = ["eval", "run", "--policy", random_policy, "--speeds", "1", "--seconds", "1"]
+    argv += ["--settle", "0.5", "--ramp", "0.5"]
+    assert main([*argv, "--dr", "--randomization.spring", "1.1", "1.2"]) == 0
+    assert seen[-1].enabled and seen[-1].spring == (1.1, 1.2)
+    assert main([*argv, "--randomization.spring", "1.1", "1.2"]) == 0  # no --dr: nominal model
+    assert not seen[-1].enabled
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as e:
+        main([*argv, "--dr", "--randomization.spring", "1.2", "1.1"])
+    assert e.value.code == 2
+    cap = capsys.readouterr()
+    assert "spring=(1.2, 1.1)" in " ".join((cap.out + cap.err).split())
+
+
 def test_bench_functions_run_on_tiny_sizes() -> None:
     from cassie_dash.sim.bench import bench_sim
     from cassie_dash.tasks.bench import bench_env

@@ -5,7 +5,7 @@ its error, the fall fraction, and the cost of transport. One world per (speed, e
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import torch
 
@@ -13,6 +13,7 @@ from cassie_dash.analysis.rollout import ActorPolicy, cost_of_transport, eval_co
 from cassie_dash.gait import clock
 from cassie_dash.gait.schedule import GaitSchedule, HandTuned
 from cassie_dash.model.mjcf import ModelConfig
+from cassie_dash.sim.randomize import RandomizationConfig
 from cassie_dash.tasks.run import RunTask
 
 
@@ -41,6 +42,7 @@ def evaluate_run(
     ramp_s: float = 2.0,
     episodes: int = 1,
     dr: bool = False,
+    randomization: RandomizationConfig | None = None,
     schedule: GaitSchedule | None = None,
     ratio_delta: float = 0.0,
     freq_delta: float = 0.0,
@@ -49,7 +51,8 @@ def evaluate_run(
     nthread: int = 2,
     progress: bool = False,
 ) -> list[SpeedResult]:
-    """Evaluate at each speed (episodes worlds each); the mean speed is over (settle, end]."""
+    """Evaluate at each speed (episodes worlds each); the mean speed is over (settle, end].
+    With `dr`, `randomization` (default: the training's ranges) sets what is drawn."""
     if not speeds:
         raise ValueError("speeds: need at least one speed")
     bad = [v for v in speeds if not 0.0 <= v <= 6.0]
@@ -62,7 +65,9 @@ def evaluate_run(
     n = int(cmd.numel())
     substeps = round(0.025 / physics_dt)
     model = ModelConfig(timestep=physics_dt)
-    env = RunTask(eval_config(n, dr=dr, seed=seed, nthread=nthread, substeps=substeps, model=model))
+    rc = replace(randomization or RandomizationConfig(), enabled=dr)
+    cfg = eval_config(n, dr=dr, seed=seed, nthread=nthread, substeps=substeps, model=model)
+    env = RunTask(replace(cfg, randomization=rc))
     ratio, freq = schedule(cmd)
     ratio = (ratio + ratio_delta).clamp(*env.cfg.ratio_range)
     freq = (freq + freq_delta).clamp(*env.cfg.freq_range)

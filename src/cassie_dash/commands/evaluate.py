@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import tyro
 
 from cassie_dash.cli import _table, command, emit_json
+from cassie_dash.sim.randomize import RandomizationConfig
 
 
 @dataclass
@@ -27,6 +28,9 @@ class EvalRunArgs:
     """Worlds per speed."""
     dr: bool = False
     """Dynamics randomization and sensor noise on."""
+    randomization: RandomizationConfig = RandomizationConfig()
+    """The ranges drawn with `--dr` (the training's by default); narrow one to see what it
+    does to survival, e.g. `--dr --randomization.spring 1.1 1.2`."""
     schedule: str = "hand"
     """Gait schedule: hand, optimized (cubic fit), table (per-speed top-5 means) or a JSON file."""
     ratio_delta: float = 0.0
@@ -63,6 +67,7 @@ def eval_run_cmd(argv: list[str], prog: str) -> int:
             ramp_s=args.ramp,
             episodes=args.episodes,
             dr=args.dr,
+            randomization=args.randomization,
             schedule=resolve(args.schedule),
             ratio_delta=args.ratio_delta,
             freq_delta=args.freq_delta,
