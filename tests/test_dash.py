@@ -40,7 +40,7 @@ class FakeEnv:
     def __init__(self, n: int, fall_at: dict[int, int] | None = None):
         self.num_envs, self.policy_dt = n, DT
         self.phase = torch.zeros(n)
-        self.speed_cmd, self.freq = torch.zeros(n), torch.ones(n)
+        self.speed_cmd, self.freq, self.ratio = torch.zeros(n), torch.ones(n), torch.zeros(n)
         self.fall_at = fall_at or {}
         self.k = 0
         self.auto_reset = True
@@ -58,7 +58,7 @@ class FakeEnv:
         self._state.foot_pos[:, :, 0] = x0
 
     def set_commands(self, speed, ratio, freq) -> None:
-        self.speed_cmd, self.freq = speed.clone(), freq.clone()
+        self.speed_cmd, self.freq, self.ratio = speed.clone(), freq.clone(), ratio.clone()
 
     def get_observations(self) -> dict[str, torch.Tensor]:
         return {"policy": torch.zeros(self.num_envs, 40)}
@@ -70,6 +70,7 @@ class FakeEnv:
                 "phase": self.phase.clone(),
                 "cmd": self.speed_cmd.clone(),
                 "freq": self.freq,
+                "ratio": self.ratio,
                 "run": run,
             }
         )
@@ -246,14 +247,17 @@ def test_stop_clock_after_the_deceleration_ramp() -> None:
     """With the phases' stop_freq the clock runs at it from the end of the deceleration ramp to
     the switch (the apex phases were measured there); before, the schedule's clock."""
     strategies = ["immediate", "apex", "apex-neg"]
-    out, env, _, _ = run_fake(strategies, phases=replace(PHASES, stop_freq=2.5))
+    out, env, _, _ = run_fake(strategies, phases=replace(PHASES, stop_freq=2.5, stop_ratio=0.3))
     assert out.success.all()
     freq = torch.stack([r["freq"] for r in env.log])  # (steps, worlds)
+    ratio = torch.stack([r["ratio"] for r in env.log])
     k_settle = ((ev(out, "decelerate") + CFG.decel_s) / DT).round().long()
     k_sw = (ev(out, "switch") / DT).round().long()
     for i in range(len(strategies)):
         assert (freq[: k_settle[i], i] <= 1.875 + 1e-6).all()  # the hand-tuned schedule's
         assert torch.allclose(freq[k_settle[i] : k_sw[i] + 1, i], torch.tensor(2.5))
+        assert (ratio[: k_settle[i], i] >= 0.4 - 1e-6).all()  # the schedule's (0.4 at 0 m/s)
+        assert torch.allclose(ratio[k_settle[i] : k_sw[i] + 1, i], torch.tensor(0.3))
     _, plain, _, _ = run_fake(strategies)
     assert all((r["freq"] <= 1.875 + 1e-6).all() for r in plain.log)
     with pytest.raises(ValueError, match=r"stop_freq=9.0 Hz: allowed range \[0.5, 3.0\]"):
@@ -375,7 +379,7 @@ def test_stop_clock_phases_take_the_apexes_from_the_stop_rollout(monkeypatch) ->
             ph = np.remainder(ph - 0.1, 1.0)  # the same gait 0.1 cycle later on the clock
         valid = np.ones(ph.shape, dtype=bool)
         est = estimate_phases(ph, grf, z, valid, ratio=0.4)
-        gait = {"speed": 0.0, "freq": 1.25 if freq is None else freq}
+        gait = {"speed": 0.0, "ratio": 0.4, "freq": 1.25 if freq is None else freq}
         return est, P.PhaseTraces(ph, grf, z, valid), gait, 0
 
     monkeypatch.setattr(P, "_step_in_place", fake)
@@ -386,6 +390,7 @@ def test_stop_clock_phases_take_the_apexes_from_the_stop_rollout(monkeypatch) ->
     shift = np.remainder(np.subtract(stop.apex_phase, plain.apex_phase), 1.0)
     assert np.allclose(shift, 0.9, atol=0.01)
     assert tr_stop.stop is not None and stop.meta["stop_gait"]["freq"] == 2.5
+    assert plain.stop_ratio is None and stop.stop_ratio == 0.4
 
 
 def test_dash_start_faces_down_the_track() -> None:

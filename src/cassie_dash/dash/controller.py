@@ -294,13 +294,21 @@ class DashController:
         neg &= self._ev("switch").isnan()
         return torch.where(neg, torch.full_like(speed, c.neg_speed), speed)
 
-    def _stop_clock(self, t: float, freq: torch.Tensor) -> torch.Tensor:
-        """The clock frequency with the phases' stop clock after the deceleration ramp."""
-        f = self.phases.stop_freq
+    def _stop_gait(
+        self, t: float, ratio: torch.Tensor, freq: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """The gait inputs with the phases' stop gait (clock, ratio) after the deceleration ramp:
+        the gait the apex phases were measured on, whatever the schedule."""
+        f, r = self.phases.stop_freq, self.phases.stop_ratio
         if f is None:
-            return freq
-        settled = (self.stage == 3) & (t - self._ev("decelerate") >= self.cfg.decel_s - _EPS)
-        return torch.where(settled | (self.stage == 4), torch.full_like(freq, f), freq)
+            return ratio, freq
+        on = (self.stage == 4) | (
+            (self.stage == 3) & (t - self._ev("decelerate") >= self.cfg.decel_s - _EPS)
+        )
+        freq = torch.where(on, torch.full_like(freq, f), freq)
+        if r is not None:
+            ratio = torch.where(on, torch.full_like(ratio, r), ratio)
+        return ratio, freq
 
     def step(self) -> None:
         """One policy step of every world."""
@@ -312,8 +320,7 @@ class DashController:
             gait_speed = torch.where(
                 self.stage == 1, torch.full_like(speed, self.cfg.speed), gait_speed
             )
-        ratio, freq = self.schedule(gait_speed)
-        freq = self._stop_clock(t, freq)
+        ratio, freq = self._stop_gait(t, *self.schedule(gait_speed))
         env.set_commands(speed, ratio, freq)  # also refreshes the observation (phase, commands)
         obs = env.get_observations()["policy"]
         run = self.mode == RUN

@@ -107,6 +107,10 @@ class GaitPhases:
     stop_freq: float | None = None
     """Clock frequency [Hz] the apex phases were measured at and the dash steps in place at
     before the stop (after the deceleration ramp); None: the schedule's 0 m/s frequency."""
+    stop_ratio: float | None = None
+    """Swing ratio of that stop gait (the hand-tuned 0 m/s ratio); the dash steps in place at it
+    with the stop clock whatever its schedule, since the apex phases depend on the ratio. None
+    (files without it): the schedule's 0 m/s ratio."""
     meta: dict[str, Any] = field(default_factory=dict)
     """Provenance: policy path and hash, gait, steps, worlds, the regenerating command."""
 
@@ -341,6 +345,7 @@ def measure_phases(
         est = replace(
             est, apex_phase=stop.apex_phase, n_swings=stop.n_swings,
             swing_source=stop.swing_source, apex_lock=stop.apex_lock, stop_freq=cfg.stop_freq,
+            stop_ratio=stop_gait["ratio"],
         )  # fmt: skip
         meta |= {"stop_gait": stop_gait, "fell_worlds": fell + stop_fell}
     return GaitPhases(**{**asdict(est), "meta": meta}), traces
