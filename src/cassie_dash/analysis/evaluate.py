@@ -66,8 +66,11 @@ def evaluate_run(
     substeps = round(0.025 / physics_dt)
     model = ModelConfig(timestep=physics_dt)
     rc = replace(randomization or RandomizationConfig(), enabled=dr)
-    cfg = eval_config(n, dr=dr, seed=seed, nthread=nthread, substeps=substeps, model=model)
-    env = RunTask(replace(cfg, randomization=rc))
+    env = RunTask(
+        eval_config(
+            n, dr=dr, seed=seed, nthread=nthread, substeps=substeps, model=model, randomization=rc
+        )
+    )
     ratio, freq = schedule(cmd)
     ratio = (ratio + ratio_delta).clamp(*env.cfg.ratio_range)
     freq = (freq + freq_delta).clamp(*env.cfg.freq_range)

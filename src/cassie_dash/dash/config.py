@@ -29,12 +29,12 @@ class DashConfig:
     speed: float = 4.0
     """Target speed command [m/s], in (0, 5] (the running policy's training range)."""
     stop: str = "apex"
-    """Stop strategy: 'immediate', 'apex' or 'apex-neg'. Default 'apex': never worse than the
-    others in the stop studies of the shipped policies (docs/RESULTS.md, session 19: 25/25 at
-    4 and at 5 m/s, as 'immediate' and 'apex-neg', the paper's best; with the stand policy
-    before its fine-tune on the shipped run policy's poses, apex-neg 17/25 and 9/25). Re-run
-    `--study-stop` whenever a policy changes: the ranking has changed with the policies
-    before."""
+    """Stop strategy: 'immediate', 'apex' or 'apex-neg'. Default 'apex': in the stop studies of
+    the shipped policies (docs/RESULTS.md, session 20) 25/25 at 4 m/s and 24/25 at 5 m/s
+    ('apex-neg', the paper's best, 25/25 and 25/25; 'immediate' 25/25 and 19/25); with
+    session 19's policies apex was 25/25 at both and apex-neg dropped to 17/25 and 9/25 before
+    the standing fine-tune. Re-run `--study-stop` whenever a policy changes: the ranking has
+    changed with the policies before."""
     schedule: str = "hand"
     """Gait schedule: 'hand', 'optimized' (cubic fit), 'table' (per-speed top-5 means) or a
     schedule JSON file."""
