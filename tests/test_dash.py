@@ -4,7 +4,7 @@ stop strategies, falls, LSTM-reset masks, bad input, phase estimation on synthet
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import fields, replace
 from types import SimpleNamespace
 
 import numpy as np
@@ -352,6 +352,16 @@ def test_phases_json_roundtrip(tmp_path) -> None:
     assert back.stop_freq is None  # the schedule's clock, also in older files
     replace(ph, stop_freq=2.5).save(tmp_path / "stop.json")
     assert GaitPhases.load(tmp_path / "stop.json").stop_freq == 2.5
+    assert GaitPhases.load(tmp_path / "stop.json").stop_ratio is None
+    full = GaitPhases(
+        start_phase=0.11, apex_phase=(0.01, 0.02), crossing_left=0.11, crossing_right=0.61,
+        n_crossings=(3, 4), n_swings=(5, 6), swing_source="height", apex_lock=(0.9, 0.8),
+        stop_freq=2.5, stop_ratio=0.4, meta={"command": "y"},
+    )  # fmt: skip
+    unset = [f.name for f in fields(GaitPhases) if getattr(full, f.name) == getattr(ph, f.name)]
+    assert unset == [], f"set every field in this test: {unset}"
+    full.save(tmp_path / "full.json")
+    assert GaitPhases.load(tmp_path / "full.json") == full  # every field survives the file
     with pytest.raises(FileNotFoundError, match="cassie-dash phases"):
         GaitPhases.load(tmp_path / "missing.json")
     with pytest.raises(ValueError, match=r"each in \[0, 1\)"):

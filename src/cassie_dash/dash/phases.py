@@ -151,6 +151,7 @@ class GaitPhases:
             swing_source=str(raw.get("swing_source", "contact")),
             apex_lock=tuple(float(v) for v in raw.get("apex_lock", (float("nan"),) * 2)),
             stop_freq=None if raw.get("stop_freq") is None else float(raw["stop_freq"]),
+            stop_ratio=None if raw.get("stop_ratio") is None else float(raw["stop_ratio"]),
             meta=dict(raw.get("meta", {})),
         )
 
