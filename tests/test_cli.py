@@ -68,6 +68,9 @@ def test_eval_run_randomization_ranges(random_policy: str, capsys, monkeypatch) 
     assert e.value.code == 2
     cap = capsys.readouterr()
     assert "spring=(1.2, 1.1)" in " ".join((cap.out + cap.err).split())
+    n = len(seen)
+    assert main([*argv, "--dr", "--randomization.no-enabled"]) == 2  # --dr is the switch
+    assert "switched by --dr" in capsys.readouterr().out and len(seen) == n
 
 
 def test_bench_functions_run_on_tiny_sizes() -> None:

@@ -30,7 +30,8 @@ class EvalRunArgs:
     """Dynamics randomization and sensor noise on."""
     randomization: RandomizationConfig = RandomizationConfig()
     """The ranges drawn with `--dr` (the training's by default); narrow one to see what it
-    does to survival, e.g. `--dr --randomization.spring 1.1 1.2`."""
+    does to survival, e.g. `--dr --randomization.spring 1.1 1.2`. Its on/off switch is `--dr`
+    (`--randomization.no-enabled` is refused)."""
     schedule: str = "hand"
     """Gait schedule: hand, optimized (cubic fit), table (per-speed top-5 means) or a JSON file."""
     ratio_delta: float = 0.0
@@ -56,6 +57,10 @@ def eval_run_cmd(argv: list[str], prog: str) -> int:
         speeds = [float(s) for s in args.speeds.split(",") if s.strip()]
     except ValueError:
         print(f"--speeds {args.speeds!r}: expected comma-separated numbers, e.g. 0,1,2")
+        return 2
+    if not args.randomization.enabled:
+        print("error: --randomization.no-enabled: randomization is switched by --dr (on) or")
+        print("its absence (off); --randomization.FIELD LO HI only sets the ranges")
         return 2
     try:
         policy = Policy.load(args.policy)
