@@ -65,8 +65,8 @@ class DashConfig:
     """Stage 4: duration of the linear ramp speed -> 0 after the finish line [s] (the race time
     does not depend on it). Default 4.0 (was 2.0): with the shipped policies (docs/RESULTS.md,
     session 21) randomized dashes succeed 21 / 25 at 4 m/s and 18 / 25 at 5 m/s (2 s: 17 and
-    17 / 25), the 5 m/s stop study 24 / 24 / 24 of 25 (2 s: 19 / 24 / 25), 4 m/s 25 / 25 / 25
-    with both."""
+    17 / 25), the 5 m/s stop study 24 / 24 / 24 of 25 (2 s: 11 / 25 / 25; the 4 s failure
+    falls decelerating), 4 m/s 25 / 25 / 25 with both."""
     settle_s: float = 5.0
     """Stage 4: stepping in place at 0 m/s after the ramp, before the stop signal [s] (the
     standing policy catches the shipped gait more often once it has settled: 49 / 50 trials
