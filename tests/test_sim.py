@@ -150,6 +150,20 @@ def test_bad_randomization_range() -> None:
         RandomizationConfig(com=0.5)
 
 
+def test_load_scales_every_body_of_a_world_and_keeps_the_other_draws() -> None:
+    base = sample_params(RandomizationConfig(), 64, 26, 32, torch.Generator().manual_seed(3))
+    heavy_cfg = RandomizationConfig(load=(1.15, 1.25))
+    heavy = sample_params(heavy_cfg, 64, 26, 32, torch.Generator().manual_seed(3))
+    for k in base:  # the load factor is drawn last: every other draw is the same
+        if k != "mass_scale":
+            assert torch.equal(base[k], heavy[k]), k
+    factor = heavy["mass_scale"] / base["mass_scale"]  # one factor per world, all bodies
+    assert torch.allclose(factor, factor[:, :1].expand_as(factor))
+    assert float(factor.min()) >= 1.15 and float(factor.max()) <= 1.25
+    with pytest.raises(ValueError, match="load"):
+        RandomizationConfig(load=(1.2, 1.1))
+
+
 def test_delay_knob_takes_effect_and_buffers_start_full() -> None:
     from cassie_dash.model.mjcf import ModelConfig
 

@@ -35,6 +35,10 @@ class RandomizationConfig:
     """Friction multiplier range [-]."""
     mass: tuple[float, float] = (0.75, 1.25)
     """Body mass multiplier range [-], independently per body."""
+    load: tuple[float, float] = (1.0, 1.0)
+    """Whole-robot mass multiplier range [-], one draw per world on top of `mass` (a heavier or
+    lighter Cassie: per-body draws average out, so a Cassie 15 % heavier overall is rare under
+    `mass` alone). (1, 1) draws nothing, leaving the other draws' random stream unchanged."""
     com: float = 0.01
     """Half-width of the uniform CoM offset per axis [m]."""
     damping: tuple[float, float] = (0.5, 3.5)
@@ -82,7 +86,7 @@ def sample_params(
     """Draw one parameter set per world. Disabled -> the nominal values (all ones/zeros)."""
     if not cfg.enabled:
         return nominal_params(n, nbody, nv)
-    return {
+    params = {
         "friction_scale": _u(*cfg.friction, (n,), g),
         "mass_scale": _u(*cfg.mass, (n, nbody), g),
         "com_offset": _u(-cfg.com, cfg.com, (n, nbody, 3), g),
@@ -94,6 +98,9 @@ def sample_params(
         "contact_stiffness_scale": _u(*cfg.contact_stiffness, (n,), g),
         **({"delay_s": _u(*cfg.delay, (n,), g)} if cfg.delay != (0.0, 0.0) else {}),
     }
+    if cfg.load != (1.0, 1.0):  # drawn last: the draws above match a config without it
+        params["mass_scale"] = params["mass_scale"] * _u(*cfg.load, (n, 1), g)
+    return params
 
 
 def nominal_params(n: int, nbody: int, nv: int) -> dict[str, torch.Tensor]:
