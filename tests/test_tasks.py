@@ -177,6 +177,9 @@ def test_reward_terms_on_constructed_states() -> None:
     # speed error is monotone in |v - v*|, zero inside the dead zone
     errs = [float(R.forward_speed(constructed_state(vx=v, cmd=3.0))) for v in (3.0, 2.5, 2, 1)]
     assert errs[0] == 0 and errs == sorted(errs)
+    # the shortfall is one-sided: v* - v below the command, nothing at or past it
+    short = [float(R.speed_shortfall(constructed_state(vx=v, cmd=3.0))) for v in (4, 3, 2, 0)]
+    assert short == pytest.approx([0.0, 0.0, 1.0, 3.0])
 
 
 def test_manager_bounds_and_nan_guard() -> None:

@@ -52,6 +52,7 @@ def default_run_weights() -> dict[str, TermWeight]:
         "swing_height_right": TermWeight(0.075, 200.0),
         "slow_swing_force_left": TermWeight(0.0, 0.01),
         "slow_swing_force_right": TermWeight(0.0, 0.01),
+        "speed_shortfall": TermWeight(0.0, 0.5),
     }
 
 
@@ -199,6 +200,7 @@ class RunTask(CassieEnv):
             "swing_height_right": lambda s: R.swing_height(s, 1, swing_height(s.speed_cmd)),
             "slow_swing_force_left": lambda s: R.slow_swing_force(s, 0, self.cfg.slow_clock_speed),
             "slow_swing_force_right": lambda s: R.slow_swing_force(s, 1, self.cfg.slow_clock_speed),
+            "speed_shortfall": R.speed_shortfall,
         }
 
     def reward_weights(self) -> dict[str, TermWeight]:

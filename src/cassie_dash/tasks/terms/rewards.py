@@ -17,6 +17,13 @@ def forward_speed(st: TaskState, dead_zone: float = 0.05) -> torch.Tensor:
     return ((st.base_vel_h[:, 0] - st.speed_cmd).abs() - dead_zone).clamp(min=0.0)
 
 
+def speed_shortfall(st: TaskState) -> torch.Tensor:
+    """max(v* - v_x, 0) [m/s] (heading frame): one-sided, so with a gentle kernel it still
+    pays for every m/s gained while far below the command (the start of a dash), where
+    `forward_speed`'s sharp kernel is flat, and never for running past the command."""
+    return (st.speed_cmd - st.base_vel_h[:, 0]).clamp(min=0.0)
+
+
 def lateral_speed(st: TaskState) -> torch.Tensor:
     """|v_y| [m/s] (heading frame)."""
     return st.base_vel_h[:, 1].abs()
