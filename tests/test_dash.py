@@ -20,7 +20,8 @@ from cassie_dash.dash.controller import (
     DashController,
 )
 from cassie_dash.dash.phases import GaitPhases, circular_median, estimate_phases, phase_lock
-from cassie_dash.dash.trials import summarize, wilson
+from cassie_dash.dash.splits import crossing_times, split_marks
+from cassie_dash.dash.trials import splits_of, summarize, wilson
 from cassie_dash.gait.schedule import HandTuned
 from cassie_dash.model.geometry import FOOT_REACH
 
@@ -417,3 +418,55 @@ def test_dash_start_faces_down_the_track() -> None:
     assert float(s.qvel.abs().max()) == 0.0
     hips = s.qpos[:, list(HIP_QPOS_IDX)]
     assert not torch.allclose(hips[0], hips[1])
+
+
+def test_splits_of_a_scripted_dash() -> None:
+    """The finish split is the controller's race time; cruising is the commanded speed; the
+    start costs the linear ramp's lost distance: sum over its 10 steps of (1 - (k+1)/10) dt."""
+    out, _, _, _ = run_fake(["apex", "apex"])
+    sp = splits_of(out)
+    assert sp is not None and sp.marks == [1.0]
+    assert torch.allclose(sp.times[:, -1], out.finish_time, atol=1e-5)
+    assert torch.allclose(sp.cruise_speed, torch.tensor(CFG.speed), atol=1e-4)
+    steps = round(CFG.accel_s / DT)
+    lost = DT * sum(1 - (k + 1) / steps for k in range(steps))
+    assert torch.allclose(sp.start_loss, torch.tensor(lost), atol=1e-4)
+    s = summarize(out)
+    assert math.isclose(s["start_loss_s"], lost, abs_tol=1e-4)
+
+
+def test_crossing_times_match_a_plain_loop() -> None:
+    """Oracle: the batched first crossing after each world's start, interpolated, against a
+    loop over worlds and records; a world never started or short of a mark gives NaN."""
+    g = torch.Generator().manual_seed(3)
+    T, N, dt = 200, 6, 0.025
+    time = dt * torch.arange(1, T + 1, dtype=torch.float32)
+    v = 2.0 + torch.randn(T, N, generator=g)  # noisy, sometimes backwards
+    x = -0.2 + (v * dt).cumsum(0)
+    x[:, 4] = -0.2  # world 4 never moves
+    t0 = torch.tensor([0.0, 0.5, 1.0, 0.3, 0.0, float("nan")])
+    marks = [1.0, 3.0, 5.0, 50.0]
+    got = crossing_times(time, x, t0, marks)
+    for n in range(N):
+        for j, m in enumerate(marks):
+            want = float("nan")
+            for k in range(T):
+                if not time[k] >= t0[n] - 1e-9 or x[k, n] < m:
+                    continue
+                t = float(time[k])
+                if k > 0 and time[k - 1] >= t0[n] - 1e-9 and x[k - 1, n] < m:
+                    frac = (m - x[k - 1, n]) / (x[k, n] - x[k - 1, n])
+                    t = float(time[k - 1] + frac * dt)
+                want = t - float(t0[n])
+                break
+            if math.isnan(want):
+                assert math.isnan(float(got[n, j])), (n, j)
+            else:
+                assert float(got[n, j]) == pytest.approx(want, abs=1e-4), (n, j)
+
+
+def test_split_marks() -> None:
+    assert split_marks(100.0) == [10.0 * i for i in range(1, 11)]
+    assert split_marks(25.0) == [10.0, 20.0, 25.0]
+    with pytest.raises(ValueError, match="distance=0"):
+        split_marks(0.0)

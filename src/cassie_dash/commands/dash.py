@@ -272,8 +272,8 @@ def _dash(args: DashArgs) -> int:
     summary |= {"schedule": cfg.schedule, "dr": args.dr}
     T.atomic_write_text(out / "summary.json", _json_text(summary))
     _speed_figure(outcome, env.policy_dt, out / "speed.png")
-    _print_trials(outcome)
-    written = [out / "trials.csv", out / "speed.png", out / "summary.json"]
+    _print_trials(outcome, summary)
+    written = [out / "trials.csv", out / "splits.csv", out / "speed.png", out / "summary.json"]
     if args.video:
         written.append(_video(outcome, env, out / "dash.mp4"))
     print("wrote " + ", ".join(str(p) for p in written))
@@ -327,7 +327,7 @@ def _speed_figure(outcome: Any, dt: float, path: Path) -> None:
     )  # fmt: skip
 
 
-def _print_trials(outcome: Any) -> None:
+def _print_trials(outcome: Any, summary: dict) -> None:
     rows = outcome.rows()
     if len(rows) <= 30:
         keep = ("trial", "time_s", "avg_speed", "success", "stop", "fell_stage", "fail_reason")
@@ -338,6 +338,9 @@ def _print_trials(outcome: Any) -> None:
     if bool(ok.any()):
         t, v = float(outcome.finish_time[ok].mean()), float(outcome.avg_speed[ok].mean())
         line += f"  time {t:.2f} s  avg speed {v:.2f} m/s"
+    if summary.get("start_loss_s") is not None:
+        cruise, loss = summary["cruise_speed"], summary["start_loss_s"]
+        line += f"  (cruising {cruise:.2f} m/s, the start cost {loss:.2f} s; splits.csv)"
     print(line)
 
 

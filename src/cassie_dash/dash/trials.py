@@ -18,6 +18,7 @@ from typing import Any
 
 import torch
 
+from cassie_dash.dash.config import EVENTS
 from cassie_dash.dash.controller import (
     STOP_STRATEGIES,
     DashConfig,
@@ -26,6 +27,7 @@ from cassie_dash.dash.controller import (
     place_at_start,
 )
 from cassie_dash.dash.phases import GaitPhases, policy_sha256
+from cassie_dash.dash.splits import Splits, dash_splits
 from cassie_dash.io import atomic_write_text
 
 RUN_OBS_DIM, STAND_OBS_DIM = 40, 35
@@ -119,13 +121,23 @@ def _mean(x: torch.Tensor) -> float | None:
     return float(x.mean()) if x.numel() else None
 
 
+def splits_of(out: DashOutcome) -> Splits | None:
+    """The trials' split times, cruising speeds and start losses (None without a record)."""
+    if out.record is None:
+        return None
+    start = out.times[:, EVENTS.index("accelerate")]
+    return dash_splits(out.record, start, out.distance)
+
+
 def summarize(out: DashOutcome) -> dict[str, Any]:
     """The --json summary. time_s / avg_speed: means over successful trials (None if none);
-    finish_time_s: mean race time over trials that reached the line (even if they fell later);
-    success: bool for one trial, else the fraction of successful trials."""
+    finish_time_s, cruise_speed, start_loss_s: means over trials that reached the line (even if
+    they fell later; dash.splits); success: bool for one trial, else the fraction of successful
+    trials."""
     n = int(out.success.numel())
     ok = out.success
     reached = torch.isfinite(out.finish_time)
+    sp = splits_of(out)
     return {
         "time_s": _mean(out.finish_time[ok]),
         "avg_speed": _mean(out.avg_speed[ok]),
@@ -134,6 +146,8 @@ def summarize(out: DashOutcome) -> dict[str, Any]:
         "n_success": int(ok.sum()),
         "finish_time_s": _mean(out.finish_time[reached]),
         "n_finished": int(reached.sum()),
+        "cruise_speed": _mean(sp.cruise_speed[reached]) if sp else None,
+        "start_loss_s": _mean(sp.start_loss[reached]) if sp else None,
     }
 
 
@@ -148,8 +162,36 @@ def _csv_text(rows: list[dict[str, Any]]) -> str:
 
 
 def write_trials_csv(out: DashOutcome, path: str | Path) -> None:
-    """trials.csv: trial, time_s, avg_speed, success, stop, t_<event> ..., fell_stage, reason."""
-    atomic_write_text(path, _csv_text(out.rows()))
+    """trials.csv: trial, time_s, avg_speed, cruise_speed, start_loss_s, success, stop,
+    t_<event> ..., fell_stage, reason; and beside it splits.csv: trial and the race time at
+    every 10 m mark (`<m>m`, the last the finish; empty where not reached)."""
+    rows, sp = out.rows(), splits_of(out)
+    if sp is not None:
+        extra = [
+            {"cruise_speed": float(sp.cruise_speed[i]), "start_loss_s": float(sp.start_loss[i])}
+            for i in range(len(rows))
+        ]
+        rows = [_insert_after(r, "avg_speed", e) for r, e in zip(rows, extra, strict=True)]
+        split_rows = [
+            {"trial": i}
+            | {f"{m:g}m": _blank_nan(float(sp.times[i, j])) for j, m in enumerate(sp.marks)}
+            for i in range(len(rows))
+        ]
+        atomic_write_text(Path(path).with_name("splits.csv"), _csv_text(split_rows))
+    atomic_write_text(path, _csv_text(rows))
+
+
+def _insert_after(row: dict[str, Any], key: str, extra: dict[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in row.items():
+        out[k] = v
+        if k == key:
+            out |= extra
+    return out
+
+
+def _blank_nan(v: float) -> float | str:
+    return "" if math.isnan(v) else v
 
 
 def wilson(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
