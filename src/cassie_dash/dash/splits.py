@@ -74,10 +74,9 @@ class Splits:
 
 def dash_splits(record, start_time: torch.Tensor, distance: float) -> Splits:
     """Splits of every trial from a `DashRecord` (x at each policy step) and the start times."""
-    marks = split_marks(distance)
-    times = crossing_times(record.time, record.x, start_time, marks)
-    half = distance / 2.0
-    t_half = crossing_times(record.time, record.x, start_time, [half])[:, 0]
+    marks, half = split_marks(distance), distance / 2.0
+    both = crossing_times(record.time, record.x, start_time, marks + [half])
+    times, t_half = both[:, :-1], both[:, -1]
     finish = times[:, -1]
     cruise = (distance - half) / (finish - t_half)
     # pelvis x at the start signal: the last record at or before it (the stand holds it still)
