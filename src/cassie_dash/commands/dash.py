@@ -178,7 +178,8 @@ def _poses(args: PosesArgs) -> int:
 @dataclass
 class DashArgs:
     """Run the 100 m dash: stand, start, accelerate, run, finish, slow down, stop and stand.
-    Writes trials.csv, speed.png, summary.json (and dash.mp4, stop_study.csv) into --out."""
+    Writes trials.csv, splits.csv, speed.png, summary.json (and dash.mp4, stop_study.csv)
+    into --out."""
 
     dash: Annotated[DashConfig, tyro.conf.OmitArgPrefixes] = field(default_factory=DashConfig)
     """Speed, stop strategy, schedule and stage timing (flags without a prefix)."""
