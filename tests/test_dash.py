@@ -470,3 +470,50 @@ def test_split_marks() -> None:
     assert split_marks(25.0) == [10.0, 20.0, 25.0]
     with pytest.raises(ValueError, match="distance=0"):
         split_marks(0.0)
+
+
+def test_per_world_speeds_match_one_dash_per_speed() -> None:
+    """Oracle: worlds with their own target speeds in one batch time the same as one batched
+    dash per speed with the config's scalar speed; the time-out follows the slowest world."""
+    speeds = [1.0, 2.0, 4.0]
+    env = FakeEnv(len(speeds))
+    ctrl = DashController(
+        env, FakePolicy(1.0), FakePolicy(0.0), PHASES, CFG, place_start=lambda e, x: e.place(x),
+        speeds=speeds,
+    )  # fmt: skip
+    assert ctrl.cfg.race_limit_s == replace(CFG, speed=1.0).race_limit_s
+    both = ctrl.run()
+    for i, v in enumerate(speeds):
+        one, _, _, _ = run_fake(["apex"], cfg=replace(CFG, speed=v))
+        assert bool(both.success[i]) and bool(one.success[0])
+        assert float(both.finish_time[i]) == pytest.approx(float(one.finish_time[0]))
+    assert (both.finish_time[0] > both.finish_time[1]) & (both.finish_time[1] > both.finish_time[2])
+
+
+@pytest.mark.parametrize(("speeds", "match"), [([2.0, 6.0], "speed=6.0"), ([2.0], "1 given")])
+def test_bad_per_world_speeds_are_rejected(speeds: list[float], match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        DashController(FakeEnv(2), FakePolicy(1.0), FakePolicy(0.0), PHASES, CFG, speeds=speeds)
+
+
+def test_speed_study_rows_on_a_scripted_dash(monkeypatch, tmp_path) -> None:
+    """One row per speed with its own trials; the scripted robot cruises at the command, so
+    cruising = speed and the start costs the ramp's lost distance at every speed."""
+    from cassie_dash.dash import trials as T
+
+    monkeypatch.setattr(T, "make_dash_env", lambda n, **kw: FakeEnv(n))
+    monkeypatch.setattr(T, "place_at_start", lambda env, x0, source=None: env.place(x0))
+    rows, out = T.speed_study(FakePolicy(1.0), FakePolicy(0.0), PHASES, [1.0, 2.0], CFG, trials=3)
+    assert [(r["speed"], r["trials"], r["success"]) for r in rows] == [(1.0, 3, 3), (2.0, 3, 3)]
+    assert int(out.success.numel()) == 6
+    for r in rows:
+        assert r["cruise_speed"] == pytest.approx(r["speed"], abs=1e-4)
+        steps = round(CFG.accel_s / DT)
+        assert r["start_loss_s"] == pytest.approx(
+            DT * sum(1 - (k + 1) / steps for k in range(steps)), abs=1e-4
+        )
+    assert rows[0]["time_s"] > rows[1]["time_s"]
+    T.write_speed_study_csv(rows, tmp_path / "s.csv")
+    assert (tmp_path / "s.csv").read_text().splitlines()[0].startswith("speed,trials,finished")
+    with pytest.raises(ValueError, match="at least one"):
+        T.speed_study(FakePolicy(1.0), FakePolicy(0.0), PHASES, [], CFG)

@@ -88,6 +88,17 @@ def test_stop_study_command(policies, tmp_path, capsys) -> None:
     assert len(list(csv.DictReader((out / "stop_study.csv").open()))) == 3
 
 
+def test_speed_study_command(policies, tmp_path, capsys) -> None:
+    out = tmp_path / "speeds"
+    argv = ["dash", "--run-policy", policies["run"], "--stand-policy", policies["stand"]]
+    argv += [*SHORT, "--study-speed", "1", "2", "--trials", "1", "--out", str(out), "--json"]
+    assert main(argv) == 0
+    res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert [(r["speed"], r["trials"]) for r in res["study"]] == [(1.0, 1), (2.0, 1)]
+    assert len(list(csv.DictReader((out / "speed_study.csv").open()))) == 2
+    assert (out / "speed_study.png").stat().st_size > 1000
+
+
 def test_bad_input_exits_2(policies, tmp_path, capsys) -> None:
     with pytest.raises(SystemExit) as e:  # tyro reports the config's ValueError
         main(["dash", "--speed", "7"])
@@ -103,6 +114,10 @@ def test_bad_input_exits_2(policies, tmp_path, capsys) -> None:
     assert "schedule 'no-such.json'" in capsys.readouterr().err
     assert main([*argv, "--phases", str(tmp_path / "none.json")]) == 2
     assert "cassie-dash phases" in capsys.readouterr().err
+    assert main([*argv, "--study-speed", "2", "6"]) == 2
+    assert "speed=6.0 m/s: allowed range (0, 5]" in capsys.readouterr().err
+    assert main([*argv, "--study-speed", "2", "--study-stop"]) == 2
+    assert "choose one study" in capsys.readouterr().err
 
 
 def test_pose_library_roundtrip(tmp_path) -> None:

@@ -178,8 +178,8 @@ def _poses(args: PosesArgs) -> int:
 @dataclass
 class DashArgs:
     """Run the 100 m dash: stand, start, accelerate, run, finish, slow down, stop and stand.
-    Writes trials.csv, splits.csv, speed.png, summary.json (and dash.mp4, stop_study.csv)
-    into --out."""
+    Writes trials.csv, splits.csv, speed.png, summary.json (and dash.mp4, stop_study.csv,
+    speed_study.csv/png) into --out."""
 
     dash: Annotated[DashConfig, tyro.conf.OmitArgPrefixes] = field(default_factory=DashConfig)
     """Speed, stop strategy, schedule and stage timing (flags without a prefix)."""
@@ -196,6 +196,9 @@ class DashArgs:
     success: bool for one trial, else the successful fraction; trials)."""
     study_stop: bool = False
     """Compare the stop strategies (immediate, apex, apex-neg), paired trials; stop_study.csv."""
+    study_speed: tuple[float, ...] | None = None
+    """Race time vs speed command: --trials dashes (default 10) at each of these speeds, paired
+    starts, one batch; speed_study.csv and speed_study.png (with the paper's dashes)."""
     run_policy: str = "policies/run"
     """Running policy folder (with phases.json) or checkpoint .pt."""
     stand_policy: str = "policies/stand"
@@ -246,7 +249,12 @@ def _dash(args: DashArgs) -> int:
         cfg = replace(cfg, speed=best_speed(args.run_policy))
         print(f"best speed held by {args.run_policy}: {cfg.speed} m/s")
     resolve(cfg.schedule)  # a bad schedule fails before any simulation
-    n = args.trials if args.trials is not None else (25 if args.study_stop else 1)
+    if args.study_stop and args.study_speed:
+        raise ValueError("--study-stop and --study-speed: choose one study per run")
+    for v in args.study_speed or ():
+        replace(cfg, speed=v)  # a bad speed fails before any simulation
+    default_n = 25 if args.study_stop else 10 if args.study_speed else 1
+    n = args.trials if args.trials is not None else default_n
     if not 1 <= n <= 10_000:
         raise ValueError(f"trials={n}: allowed range [1, 10000]")
     if args.video:
@@ -255,6 +263,8 @@ def _dash(args: DashArgs) -> int:
     phases = T.phases_for(args.run_policy, args.phases)
     out = Path(args.out)
     common = dict(dr=args.dr, seed=args.seed, nthread=args.threads, progress=True)
+    if args.study_speed:
+        return _speed_study(args, cfg, run_p, stand_p, phases, n, common)
     if args.study_stop:
         rows, outcome = T.stop_study(run_p, stand_p, phases, cfg, trials=n, **common)
         T.write_study_csv(rows, out / "stop_study.csv")
@@ -280,6 +290,26 @@ def _dash(args: DashArgs) -> int:
     print("wrote " + ", ".join(str(p) for p in written))
     if args.json:
         emit_json(summary)
+    return 0
+
+
+def _speed_study(
+    args: DashArgs, cfg: DashConfig, run_p: Any, stand_p: Any, phases: Any, n: int, common: dict
+) -> int:
+    from cassie_dash.dash import trials as T
+    from cassie_dash.dash.figures import plot_speed_study
+
+    speeds = list(args.study_speed or ())
+    rows, outcome = T.speed_study(run_p, stand_p, phases, speeds, cfg, trials=n, **common)
+    out = Path(args.out)
+    T.write_speed_study_csv(rows, out / "speed_study.csv")
+    T.write_trials_csv(outcome, out / "trials.csv")
+    plot_speed_study(rows, out / "speed_study.png", cfg.distance)
+    _table([{k: ("" if v is None else f"{v:.3f}" if isinstance(v, float) else v)
+             for k, v in r.items()} for r in rows])  # fmt: skip
+    print(f"wrote {out / 'speed_study.csv'}, {out / 'speed_study.png'}, {out / 'trials.csv'}")
+    if args.json:
+        emit_json({"study": rows, "trials_per_speed": n, "stop": cfg.stop})
     return 0
 
 

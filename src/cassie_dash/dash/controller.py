@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import torch
@@ -135,9 +135,17 @@ class DashController:
         strategies: Sequence[str] | None = None,
         place_start: Callable[[Any, float], None] = place_at_start,
         record_world: int | None = None,
+        speeds: Sequence[float] | None = None,
     ) -> None:
         n = env.num_envs
         cfg = cfg or DashConfig()
+        if speeds is not None:  # per-world targets; each checked as DashConfig.speed is
+            if len(speeds) != n:
+                raise ValueError(f"speeds: {len(speeds)} given for {n} worlds")
+            for v in sorted(set(speeds)):
+                replace(cfg, speed=float(v))
+            cfg = replace(cfg, speed=float(min(speeds)))  # the time-out of the slowest
+        self.speed = torch.tensor(speeds if speeds is not None else [cfg.speed] * n).float()
         self.env, self.run_policy, self.stand_policy = env, run_policy, stand_policy
         self.cfg, self.phases = cfg, phases
         self.schedule = schedule or resolve(cfg.schedule)
@@ -181,7 +189,7 @@ class DashController:
     def expected_steps(self) -> int:
         """Steps of a dash at the target speed (for progress bars)."""
         c = self.cfg
-        race = c.distance / c.speed + 0.5 * c.accel_s
+        race = c.distance / c.speed + 0.5 * c.accel_s  # the slowest world
         total = c.stand_s + race + c.decel_s + c.settle_s + c.neg_min_s + c.hold_s
         return math.ceil(total / self.dt)
 
@@ -287,9 +295,9 @@ class DashController:
         up = torch.nan_to_num(torch.as_tensor(up, dtype=torch.float32)).clamp(0.0, 1.0)
         down = torch.nan_to_num(torch.as_tensor(down, dtype=torch.float32)).clamp(0.0, 1.0)
         speed = torch.zeros(stage.shape[0])
-        speed = torch.where(stage == 1, c.speed * up, speed)
-        speed = torch.where(stage == 2, torch.full_like(speed, c.speed), speed)
-        speed = torch.where(stage == 3, c.speed * (1.0 - down), speed)
+        speed = torch.where(stage == 1, self.speed * up, speed)
+        speed = torch.where(stage == 2, self.speed, speed)
+        speed = torch.where(stage == 3, self.speed * (1.0 - down), speed)
         neg = (stage == 4) & (self.strategy == STOP_STRATEGIES.index("apex-neg"))
         neg &= self._ev("switch").isnan()
         return torch.where(neg, torch.full_like(speed, c.neg_speed), speed)
@@ -317,9 +325,7 @@ class DashController:
         speed = self._commands(t)
         gait_speed = speed.clamp(min=0.0)
         if self.cfg.accel_gait == "target":
-            gait_speed = torch.where(
-                self.stage == 1, torch.full_like(speed, self.cfg.speed), gait_speed
-            )
+            gait_speed = torch.where(self.stage == 1, self.speed, gait_speed)
         ratio, freq = self._stop_gait(t, *self.schedule(gait_speed))
         env.set_commands(speed, ratio, freq)  # also refreshes the observation (phase, commands)
         obs = env.get_observations()["policy"]

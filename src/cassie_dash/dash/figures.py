@@ -103,3 +103,36 @@ def plot_speed(
     ax.legend(fontsize=8, loc="upper left")
     fig.tight_layout()
     save_figure(fig, path)
+
+
+PAPER_SIM_DASH = ((4.0, 24.53), (4.0, 24.38), (4.0, 24.43), (5.0, 22.0))
+"""(speed command [m/s], race time [s]) of the paper's simulated dashes (Crowley et al.,
+ICRA 2023): three at 4 m/s; at 5 m/s it reports about 22 s."""
+
+
+def plot_speed_study(rows: list[dict], path: str | Path, distance: float = 100.0) -> None:
+    """Race time vs speed command (`trials.speed_study` rows): the mean race time, the course
+    at the cruising speed alone (race time less the start's cost), `distance` at the command,
+    and (for 100 m) the paper's simulated dashes."""
+    v = np.array([r["speed"] for r in rows], dtype=float)
+    nan = float("nan")
+    t = np.array([nan if r["finish_time_s"] is None else r["finish_time_s"] for r in rows])
+    loss = np.array([nan if r["start_loss_s"] is None else r["start_loss_s"] for r in rows])
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    vv = np.linspace(v.min(), v.max(), 50)
+    ax.plot(vv, distance / vv, color="0.6", ls=":", label=f"{distance:g} m at the command")
+    ax.plot(v, t - loss, "s--", color="tab:green", ms=4, label="course at the cruising speed")
+    ax.plot(v, t, "o-", color="tab:blue", label="race time (mean of the trials)")
+    if distance == 100.0:
+        pv, pt = zip(*PAPER_SIM_DASH, strict=True)
+        ax.plot(pv, pt, "x", color="tab:red", ms=8, mew=2, label="paper, simulated")
+    for r, x, y in zip(rows, v, t, strict=True):
+        ax.annotate(f"{r['success']}/{r['trials']}", (x, y), textcoords="offset points",
+                    xytext=(4, 6), fontsize=7)  # fmt: skip
+    ax.set_xlabel("speed command [m/s]")
+    ax.set_ylabel("race time [s]")
+    ax.set_title(f"{distance:g} m dash vs speed command (labels: successful trials)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    save_figure(fig, path)

@@ -1,5 +1,6 @@
 """Dash trials: batched worlds (one per trial) on the evaluation running task, their CSV, summary
-and the stop-strategy study (success rates with Wilson 95 % intervals).
+the stop-strategy study (success rates with Wilson 95 % intervals) and the speed study (race
+time, cruising speed and the start's cost per speed command).
 
 Physics at 2 kHz (`ModelConfig(timestep=0.0005)`, 50 substeps = 40 Hz policy), no observation
 noise or dynamics randomization unless `dr`, no time-outs. Without `dr` the trials differ only by
@@ -104,15 +105,17 @@ def run_trials(
     record_world: int | None = None,
     place_start: Callable[[Any, float], None] = place_at_start,
     progress: bool = False,
+    speeds: Sequence[float] | None = None,
 ) -> tuple[DashOutcome, Any]:
-    """Run `trials` dashes as batched worlds; returns the outcome and the env (for rendering)."""
+    """Run `trials` dashes as batched worlds; returns the outcome and the env (for rendering).
+    `strategies` / `speeds`: per-world stop strategy / target speed (default: the config's)."""
     if not 1 <= trials <= 10_000:
         raise ValueError(f"trials={trials}: allowed range [1, 10000]")
     cfg = cfg or DashConfig()
     env = make_dash_env(trials, dr=dr, seed=seed, nthread=nthread)
     ctrl = DashController(
         env, run_policy, stand_policy, phases, cfg, strategies=strategies,
-        place_start=place_start, record_world=record_world,
+        place_start=place_start, record_world=record_world, speeds=speeds,
     )  # fmt: skip
     return ctrl.run(progress=progress), env
 
@@ -219,14 +222,10 @@ def stop_study(
     """`trials` dashes per stop strategy, all strategies in one batch. Paired: trial i of every
     strategy starts from the same pose, so without `dr` the strategies differ only at the stop."""
     names = [s for s in STOP_STRATEGIES for _ in range(trials)]
-    source = torch.arange(len(names)) % trials
-
-    def paired(env: Any, x0: float) -> None:
-        place_at_start(env, x0, source)
-
     out, _ = run_trials(
         run_policy, stand_policy, phases, cfg, trials=len(names), dr=dr, seed=seed,
-        nthread=nthread, strategies=names, place_start=paired, progress=progress,
+        nthread=nthread, strategies=names, place_start=_paired_start(trials, len(STOP_STRATEGIES)),
+        progress=progress,
     )  # fmt: skip
     rows = []
     for code, name in enumerate(STOP_STRATEGIES):
@@ -254,3 +253,61 @@ def write_study_csv(rows: list[dict[str, Any]], path: str | Path) -> None:
     """stop_study.csv: stop, trials, finished, success, rate, ci_low, ci_high and
     failed_after_finish (reached the line, then failed)."""
     atomic_write_text(path, _csv_text(rows))
+
+
+def _paired_start(trials: int, groups: int) -> Callable[[Any, float], None]:
+    """Start placement for `groups` x `trials` worlds: world k starts from trial k % trials's
+    pose, so every group sees the same starts (without `dr` they differ only by the group)."""
+    source = torch.arange(groups * trials) % trials
+    return lambda env, x0: place_at_start(env, x0, source)
+
+
+def speed_study(
+    run_policy: Any,
+    stand_policy: Any,
+    phases: GaitPhases,
+    speeds: Sequence[float],
+    cfg: DashConfig | None = None,
+    trials: int = 10,
+    dr: bool = False,
+    seed: int = 0,
+    nthread: int = 2,
+    progress: bool = False,
+) -> tuple[list[dict[str, Any]], DashOutcome]:
+    """`trials` dashes per target speed, all speeds in one batch, paired starts as in
+    `stop_study`. Per speed: successes, mean race time of the successful trials, and over the
+    trials that reached the line the race time, cruising speed and the start's cost."""
+    if not speeds:
+        raise ValueError("speeds: give at least one target speed")
+    per_world = [float(v) for v in speeds for _ in range(trials)]
+    out, _ = run_trials(
+        run_policy, stand_policy, phases, cfg, trials=len(per_world), dr=dr, seed=seed,
+        nthread=nthread, place_start=_paired_start(trials, len(speeds)), progress=progress,
+        speeds=per_world,
+    )  # fmt: skip
+    sp = splits_of(out)
+    target = torch.tensor(per_world)
+    rows = []
+    for v in speeds:
+        sel = target == float(v)
+        ok, reached = sel & out.success, sel & torch.isfinite(out.finish_time)
+        rows.append(
+            {
+                "speed": float(v),
+                "trials": int(sel.sum()),
+                "finished": int(reached.sum()),
+                "success": int(ok.sum()),
+                "time_s": _mean(out.finish_time[ok]),
+                "finish_time_s": _mean(out.finish_time[reached]),
+                "cruise_speed": _mean(sp.cruise_speed[reached]) if sp else None,
+                "start_loss_s": _mean(sp.start_loss[reached]) if sp else None,
+            }
+        )
+    return rows, out
+
+
+def write_speed_study_csv(rows: list[dict[str, Any]], path: str | Path) -> None:
+    """speed_study.csv: speed, trials, finished, success, time_s (successful trials),
+    finish_time_s, cruise_speed, start_loss_s (trials that reached the line; empty if none)."""
+    atomic_write_text(path, _csv_text([{k: "" if v is None else v for k, v in r.items()}
+                                       for r in rows]))  # fmt: skip
