@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -131,6 +132,19 @@ def test_pose_library_roundtrip(tmp_path) -> None:
     cmds = np.unique(back["command"].numpy())
     assert all(np.isclose(c, 0.0) or np.isclose(c, -0.2) for c in cmds)
     assert path.stat().st_size < 1_000_000
+
+
+def test_pose_library_of_randomized_robots() -> None:
+    """`dr`: the same rollouts on randomized robots give other states (same seed, same starts)."""
+    cfg = PoseConfig(commands=(0.0,), repeats=2, steps=12, settle_steps=2, every=5, nthread=1)
+    nominal, randomized = (
+        collect_poses(ZeroPolicy(), cfg),
+        collect_poses(ZeroPolicy(), replace(cfg, dr=True)),
+    )
+    assert nominal["qpos"].shape == randomized["qpos"].shape
+    assert not np.allclose(nominal["qpos"], randomized["qpos"], atol=1e-4)
+    again = collect_poses(ZeroPolicy(), replace(cfg, dr=True))
+    assert np.array_equal(randomized["qpos"], again["qpos"])
 
 
 def test_stand_task_adds_the_mirrored_library(tmp_path) -> None:

@@ -148,6 +148,8 @@ class PosesArgs:
     """Simulator threads."""
     stop_freq: float | None = None
     """Clock frequency of the commands <= 0 [Hz] (the phases' stop clock; None: schedule's)."""
+    dr: bool = False
+    """Randomized robots (dynamics randomization and sensor noise) in the rollouts."""
     json: bool = False
     """Print {"path", "poses", "bytes"} as the last line."""
 
@@ -162,7 +164,7 @@ def _poses(args: PosesArgs) -> int:
 
     cfg = PoseConfig(
         steps=args.steps, every=args.every, seed=args.seed, nthread=args.threads,
-        stop_freq=args.stop_freq,
+        stop_freq=args.stop_freq, dr=args.dr,
     )  # fmt: skip
     lib = collect_poses(_load_run_policy(args.policy), cfg, progress=True)
     save_poses(lib, args.out)

@@ -5,8 +5,9 @@ The standing task starts from these (`StandTaskConfig.pose_library`, read by
 states the dash hands it. One world per command (stepping in place at 0 m/s, a small negative
 command, slow walking up to 1 m/s), hand-tuned gait at each command; after a settle, every
 `every`-th step of each world still standing is kept. With `stop_freq` the worlds at commands
-<= 0 step at the dash's stop clock. Stored as a compressed .npz (< 1 MB):
-qpos (K, 35), qvel (K, 32), phase (K,), command (K,), ratio (K,), freq (K,) (float32).
+<= 0 step at the dash's stop clock; with `dr` each world is a randomized robot. Stored as a
+compressed .npz (< 1 MB): qpos (K, 35), qvel (K, 32), phase (K,), command (K,), ratio (K,),
+freq (K,) (float32).
 """
 
 from __future__ import annotations
@@ -43,6 +44,9 @@ class PoseConfig:
     stop_freq: float | None = None
     """Clock frequency of the commands <= 0 [Hz] (the dash's stop clock, `GaitPhases.stop_freq`,
     so the standing policy learns from the states the stop hands it); None: the schedule's."""
+    dr: bool = False
+    """Dynamics randomization and sensor noise in the rollouts: the states randomized robots
+    hand the stop (a randomized dash's falls cluster after the stop switch)."""
 
     def __post_init__(self) -> None:
         check_stop_freq(self.stop_freq, "PoseConfig.stop_freq")
@@ -76,7 +80,7 @@ def collect_poses(
 
     cmd = torch.tensor(cfg.commands, dtype=torch.float32).repeat_interleave(cfg.repeats)
     n = int(cmd.numel())
-    env = RunTask(eval_config(n, seed=cfg.seed, nthread=cfg.nthread))
+    env = RunTask(eval_config(n, dr=cfg.dr, seed=cfg.seed, nthread=cfg.nthread))
     env.auto_reset = False
     ratio, freq = HandTuned()(cmd.clamp(min=0.0))
     if cfg.stop_freq is not None:
