@@ -142,6 +142,8 @@ class PosesArgs:
     """Policy steps per world."""
     every: int = 8
     """Keep every n-th step after the settle."""
+    repeats: int = 2
+    """Worlds per speed command (with --dr, each a different robot)."""
     seed: int = 0
     """Seed of the start perturbations."""
     threads: int = 2
@@ -163,8 +165,8 @@ def _poses(args: PosesArgs) -> int:
     from cassie_dash.dash.poses import PoseConfig, collect_poses, save_poses
 
     cfg = PoseConfig(
-        steps=args.steps, every=args.every, seed=args.seed, nthread=args.threads,
-        stop_freq=args.stop_freq, dr=args.dr,
+        steps=args.steps, every=args.every, repeats=args.repeats, seed=args.seed,
+        nthread=args.threads, stop_freq=args.stop_freq, dr=args.dr,
     )  # fmt: skip
     lib = collect_poses(_load_run_policy(args.policy), cfg, progress=True)
     save_poses(lib, args.out)
