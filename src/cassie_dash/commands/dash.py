@@ -202,7 +202,8 @@ class DashArgs:
     """Compare the stop strategies (immediate, apex, apex-neg), paired trials; stop_study.csv."""
     study_speed: tuple[float, ...] | None = None
     """Race time vs speed command: --trials dashes (default 10) at each of these speeds, paired
-    starts, one batch; speed_study.csv and speed_study.png (with the paper's dashes)."""
+    starts (with --dr every world its own robot), one batch; speed_study.csv and
+    speed_study.png (with the paper's dashes)."""
     run_policy: str = "policies/run"
     """Running policy folder (with phases.json) or checkpoint .pt."""
     stand_policy: str = "policies/stand"
