@@ -164,6 +164,32 @@ def test_load_scales_every_body_of_a_world_and_keeps_the_other_draws() -> None:
         RandomizationConfig(load=(1.2, 1.1))
 
 
+def test_load_prob_mixes_nominal_and_loaded_worlds() -> None:
+    n = 400
+    base = sample_params(RandomizationConfig(), n, 26, 32, torch.Generator().manual_seed(5))
+    full = sample_params(
+        RandomizationConfig(load=(1.15, 1.25)), n, 26, 32, torch.Generator().manual_seed(5)
+    )
+    mix_cfg = RandomizationConfig(load=(1.15, 1.25), load_prob=0.25)
+    mix = sample_params(mix_cfg, n, 26, 32, torch.Generator().manual_seed(5))
+    factor = (mix["mass_scale"] / base["mass_scale"])[:, 0]
+    loaded = factor > 1.01
+    # a loaded world carries the same factor as the unmixed draw; the others stay at 1
+    torch.testing.assert_close(mix["mass_scale"][loaded], full["mass_scale"][loaded])
+    torch.testing.assert_close(factor[~loaded], torch.ones(int((~loaded).sum())))
+    assert 0.15 < float(loaded.float().mean()) < 0.35
+    none = sample_params(
+        RandomizationConfig(load=(1.15, 1.25), load_prob=0.0),
+        n,
+        26,
+        32,
+        torch.Generator().manual_seed(5),
+    )
+    torch.testing.assert_close(none["mass_scale"], base["mass_scale"])
+    with pytest.raises(ValueError, match="load_prob=1.5"):
+        RandomizationConfig(load_prob=1.5)
+
+
 def test_delay_knob_takes_effect_and_buffers_start_full() -> None:
     from cassie_dash.model.mjcf import ModelConfig
 

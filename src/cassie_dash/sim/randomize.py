@@ -39,6 +39,10 @@ class RandomizationConfig:
     """Whole-robot mass multiplier range [-], one draw per world on top of `mass` (a heavier or
     lighter Cassie: per-body draws average out, so a Cassie 15 % heavier overall is rare under
     `mass` alone). (1, 1) draws nothing, leaving the other draws' random stream unchanged."""
+    load_prob: float = 1.0
+    """Probability that a world gets the `load` draw; the others keep load 1 [-]. Below 1 a
+    mixture: most worlds nominal, some heavy, so the policy gains by telling them apart rather
+    than hedging for the mean."""
     com: float = 0.01
     """Half-width of the uniform CoM offset per axis [m]."""
     damping: tuple[float, float] = (0.5, 3.5)
@@ -72,6 +76,8 @@ class RandomizationConfig:
                     raise ValueError(f"RandomizationConfig.delay={v}: allowed within [0, 0.02] s")
                 if f.name == "efficiency" and hi > 1.0:
                     raise ValueError(f"RandomizationConfig.efficiency={v}: allowed within [0, 1]")
+            elif f.name == "load_prob" and not (0.0 <= v <= 1.0):
+                raise ValueError(f"RandomizationConfig.load_prob={v}: allowed range [0, 1]")
             elif f.name in ("com", "encoder_offset") and not (0.0 <= v <= 0.1):
                 raise ValueError(f"RandomizationConfig.{f.name}={v}: allowed range [0, 0.1]")
 
@@ -99,7 +105,10 @@ def sample_params(
         **({"delay_s": _u(*cfg.delay, (n,), g)} if cfg.delay != (0.0, 0.0) else {}),
     }
     if cfg.load != (1.0, 1.0):  # drawn last: the draws above match a config without it
-        params["mass_scale"] = params["mass_scale"] * _u(*cfg.load, (n, 1), g)
+        load = _u(*cfg.load, (n, 1), g)
+        if cfg.load_prob < 1.0:  # the mixture's pick, drawn after the factor
+            load = torch.where(torch.rand((n, 1), generator=g) < cfg.load_prob, load, 1.0)
+        params["mass_scale"] = params["mass_scale"] * load
     return params
 
 
