@@ -71,8 +71,11 @@ class DashConfig:
     """Stage 4: stepping in place at 0 m/s after the ramp, before the stop signal [s] (the
     standing policy catches the shipped gait more often once it has settled: 49 / 50 trials
     at 4 and 5 m/s with 5 s, 41 / 50 with 3 s; docs/RESULTS.md)."""
-    neg_speed: float = -0.2
-    """'apex-neg': speed command while waiting for the apex [m/s], in [-1, 0]."""
+    neg_speed: float = -0.1
+    """'apex-neg': speed command while waiting for the apex [m/s], in [-1, 0]. Default -0.1
+    (was -0.2): with the session 27 pair (62500 + stand 12) the stop study's apex-neg succeeds
+    22 / 25 at 4 m/s and 25 / 25 at 5 m/s (-0.2: 19 and 18 / 25; docs/RESULTS.md). The
+    running policy never trained on backward commands."""
     neg_min_s: float = 0.5
     """'apex-neg': least time at the negative command before an apex may switch [s]."""
     hold_s: float = 3.0
