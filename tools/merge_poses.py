@@ -1,6 +1,6 @@
 """Concatenate pose libraries (`cassie-dash poses` outputs) into one, for the standing task.
 
-Usage: python tools/merge_poses.py OUT IN [IN ...]
+Usage: .venv/bin/python tools/merge_poses.py OUT IN [IN ...]
 
 Every input must hold the same arrays with the same trailing shapes (qpos, qvel, phase,
 command, ratio, freq); rows are concatenated in the order given and written atomically.
@@ -15,8 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
-from cassie_dash.dash.poses import save_poses  # noqa: E402
+from cassie_dash.dash.poses import save_poses
 
 
 def merge(paths: list[Path]) -> dict[str, np.ndarray]:
