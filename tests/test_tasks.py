@@ -106,6 +106,24 @@ def test_zero_speed_probability_extremes(prob: float) -> None:
     assert bool((env.speed_cmd == 0).any()) == (prob == 1.0)
 
 
+def test_stop_commands_take_the_stop_ranges() -> None:
+    cfg = RunTaskConfig(num_envs=256, nthread=1, curriculum=False, stop_prob=0.5)
+    env = RunTask(cfg)
+    stop = env.speed_cmd < 0  # U[-0.2, 0): a forward draw is >= 0
+    assert 0.35 < float(stop.float().mean()) < 0.65
+    assert (env.speed_cmd[stop] >= cfg.stop_speed[0]).all()
+    assert ((env.freq[stop] >= 2.2) & (env.freq[stop] <= 2.8)).all()
+    ratio0, _ = env.schedule(env.speed_cmd[stop])
+    assert torch.allclose(env.ratio[stop], ratio0)  # the schedule's stepping-in-place ratio
+    assert (env.freq[~stop] <= 1.875 + cfg.freq_offset + 1e-6).all()  # forward: the schedule's
+    base = RunTask(RunTaskConfig(num_envs=256, nthread=1, curriculum=False))
+    assert (base.speed_cmd >= 0).all()  # stop_prob 0 (default): forward commands only
+    with pytest.raises(ValueError, match=r"stop_speed=\(-0.2, 0.5\)"):
+        RunTaskConfig(stop_speed=(-0.2, 0.5))
+    with pytest.raises(ValueError, match="stop_freq"):
+        RunTaskConfig(stop_freq=(2.0, 4.0))
+
+
 def test_frontier_sampling_fills_the_top_band() -> None:
     def top_share(prob: float) -> float:
         cfg = RunTaskConfig(num_envs=512, nthread=1, zero_speed_prob=0.0, frontier_prob=prob)

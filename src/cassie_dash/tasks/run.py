@@ -6,9 +6,10 @@ exactly 0 with `zero_speed_prob` (v_max grows with a curriculum judged on the sp
 a 2 s settle), resampled at random times and, with `ramp_prob`, reached by a linear ramp
 (advanced in step 5 of `CassieEnv.step`, with the resampling); ratio and freq ~ U within
 (+-ratio_offset, +-freq_offset) of the hand-tuned schedule at that speed, clipped to valid
-values. Reward
-terms and weights: PRIOR_ART §3, with the speed term strengthened (see docs/TRAINING.md). See
-`CassieEnv` for the order of operations.
+values. With `stop_prob` a command is instead a stop command: a small backward speed on the
+dash's quick stepping clock, the conditions of the dash's hand-over to the standing policy.
+Reward terms and weights: PRIOR_ART §3, with the speed term strengthened (see
+docs/TRAINING.md). See `CassieEnv` for the order of operations.
 """
 
 from __future__ import annotations
@@ -98,6 +99,15 @@ class RunTaskConfig(EnvConfig):
     zero_speed_prob: float = 0.1
     """Probability that a sampled speed command is exactly 0 (stepping in place: the dash
     starts and ends there, and U[0, v_max] alone rarely draws it once v_max grows) [-]."""
+    stop_prob: float = 0.0
+    """Probability that a sampled command is a stop command instead: a speed from `stop_speed`
+    on a clock from `stop_freq`, the conditions in which the dash hands the robot to the
+    standing policy (stepping in place on a quick clock, `apex-neg` at a small backward
+    command) and which forward-only commands on the schedule's clock never show [-]."""
+    stop_speed: tuple[float, float] = (-0.2, 0.0)
+    """Range of the stop commands' speeds [m/s], within [-1, 0]."""
+    stop_freq: tuple[float, float] = (2.2, 2.8)
+    """Range of the stop commands' stride frequencies [Hz] (the dash's stop clock: 2.5 Hz)."""
     ramp_prob: float = 0.0
     """Probability that a new speed command is reached by a linear ramp instead of a jump; a
     ramped reset starts the command at the start speed. The evaluation and the dash ramp their
@@ -135,6 +145,7 @@ class RunTaskConfig(EnvConfig):
             "zero_speed_prob",
             "frontier_prob",
             "ramp_prob",
+            "stop_prob",
             "curriculum_band",
         ):
             v = getattr(self, name)
@@ -155,6 +166,13 @@ class RunTaskConfig(EnvConfig):
         if not -2.0 <= self.slow_freq_shift <= 2.0:
             raise ValueError(
                 f"RunTaskConfig.slow_freq_shift={self.slow_freq_shift}: allowed [-2, 2] Hz"
+            )
+        if not -1.0 <= self.stop_speed[0] <= self.stop_speed[1] <= 0.0:
+            raise ValueError(f"RunTaskConfig.stop_speed={self.stop_speed}: need -1<=lo<=hi<=0")
+        if not FREQ_RANGE[0] <= self.stop_freq[0] <= self.stop_freq[1] <= FREQ_RANGE[1]:
+            raise ValueError(
+                f"RunTaskConfig.stop_freq={self.stop_freq}: need {FREQ_RANGE[0]}<=lo<=hi<="
+                f"{FREQ_RANGE[1]} Hz"
             )
         if self.kappa <= 0:
             raise ValueError(f"RunTaskConfig.kappa={self.kappa}: must be > 0")
@@ -265,6 +283,22 @@ class RunTask(CassieEnv):
         self.ratio[ids] = (r0 + c.ratio_offset * u[:, 0]).clamp(*c.ratio_range)
         shift = c.slow_freq_shift * (1.0 - speed / c.slow_clock_speed).clamp(0.0, 1.0)
         self.freq[ids] = (f0 + shift + c.freq_offset * u[:, 1]).clamp(*c.freq_range)
+        if c.stop_prob > 0:  # (no draws otherwise: the random streams stay as they were)
+            self._sample_stops(ids)
+
+    def _sample_stops(self, ids: torch.Tensor) -> None:
+        """Turn a `stop_prob` share of the new commands of worlds `ids` into stop commands."""
+        c, n = self.cfg, int(ids.numel())
+        stop = self._rand(n) < c.stop_prob
+        u = self._rand(n, 2)
+        speed = c.stop_speed[0] + (c.stop_speed[1] - c.stop_speed[0]) * u[:, 0]
+        freq = c.stop_freq[0] + (c.stop_freq[1] - c.stop_freq[0]) * u[:, 1]
+        speed = torch.where(stop, speed, self.speed_target[ids])
+        self.speed_target[ids] = speed
+        ramped = self.ramp_steps[ids] > 0
+        self._start_ramp(ids, torch.where(ramped, self.speed_cmd[ids], speed))
+        self.ratio[ids] = torch.where(stop, self.schedule(speed)[0], self.ratio[ids])
+        self.freq[ids] = torch.where(stop, freq, self.freq[ids])
 
     def _start_state(self, ids: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         n = int(ids.numel())
