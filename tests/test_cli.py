@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 
 import pytest
 import torch
@@ -25,6 +27,27 @@ def test_lists_commands(capsys) -> None:
     for name in ("train run", "eval run", "bench sim", "ship run"):
         assert name in out
     assert main(["no-such-command"]) == 2
+
+
+_FLOOD = """
+import sys
+from cassie_dash.cli import COMMANDS, main
+COMMANDS["flood"] = lambda argv, prog: print("x" * 4_000_000) or 0
+sys.exit(main(["flood"]))
+"""
+
+
+def test_closed_pipe_ends_quietly() -> None:
+    """A reader that stops early (`cassie-dash ... | head`) gets no traceback on stderr."""
+    p = subprocess.Popen(
+        [sys.executable, "-c", _FLOOD], stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
+    assert p.stdout is not None and p.stderr is not None
+    p.stdout.read(10)
+    p.stdout.close()  # 4 MB can't fit the pipe's buffer: the writer meets the closed end
+    err = p.stderr.read().decode()
+    assert p.wait(timeout=60) == 1
+    assert "Traceback" not in err, err
 
 
 def test_eval_run_json(random_policy: str, capsys) -> None:

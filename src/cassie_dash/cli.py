@@ -12,6 +12,7 @@ name, e.g. `--task.speed-range 0 3` or `--ppo.learning-rate 1e-4`.
 from __future__ import annotations
 
 import json
+import os
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -106,7 +107,16 @@ def _register_more() -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
+    """Dispatch to a command; a reader that closes the pipe early (`| head`) ends it quietly."""
+    try:
+        return _dispatch(list(sys.argv[1:] if argv is None else argv))
+    except BrokenPipeError:
+        # the reader is gone: point stdout at /dev/null so the interpreter's final flush is silent
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
+
+
+def _dispatch(argv: list[str]) -> int:
     _register_more()
     for n_words in (2, 1):
         name = " ".join(argv[:n_words])
