@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 
@@ -65,6 +66,25 @@ def test_eval_run_bad_input(random_policy: str, capsys) -> None:
     assert main(["eval", "run", "--policy", random_policy, "--speeds", "9"]) == 2
     assert "allowed range" in capsys.readouterr().out
     assert main(["eval", "run", "--policy", "/nonexistent/policy"]) == 2
+
+
+@pytest.mark.parametrize(
+    ("flags", "msg"),
+    [
+        (["--samples", "-5"], "samples=-5: allowed integers"),
+        (["--envs", "0"], "envs=0: allowed integers"),
+        (["--max-seconds", "-1"], "max_seconds=-1.0: allowed range"),
+        (["--ppo.gamma", "1.5"], "gamma=1.5: allowed range"),
+    ],
+)
+def test_train_bad_input_touches_nothing(tmp_path, capsys, flags: list[str], msg: str) -> None:
+    """Bad training flags fail at parse time with the value and its range; no run folder."""
+    out = tmp_path / "run"
+    with pytest.raises(SystemExit) as e:
+        main(["train", "run", "--out", str(out), "--no-progress", *flags])
+    assert e.value.code == 2
+    assert msg in " ".join(re.sub("[\u2500-\u257f]", " ", capsys.readouterr().err).split())
+    assert not out.exists()
 
 
 def test_eval_run_randomization_ranges(random_policy: str, capsys, monkeypatch) -> None:

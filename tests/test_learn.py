@@ -158,6 +158,25 @@ def test_rsl_rl_config_mapping() -> None:
         PPOConfig(num_mini_batches=3).validate(64)
 
 
+@pytest.mark.parametrize(
+    ("kw", "msg"),
+    [
+        ({"learning_rate": -1.0}, r"learning_rate=-1.0: allowed range \(0.0, 1.0\]"),
+        ({"learning_rate": float("nan")}, "learning_rate=nan"),
+        ({"gamma": 1.5}, r"gamma=1.5: allowed range \(0.0, 1.0\]"),
+        ({"lam": -0.1}, r"lam=-0.1: allowed range \[0.0, 1.0\]"),
+        ({"std_range": (0.5, 0.1)}, r"std_range=\(0.5, 0.1\): need 0 < min <= max"),
+        ({"num_learning_epochs": 0}, "num_learning_epochs=0: allowed integers 1..1000"),
+        ({"optimizer": "foo"}, "optimizer='foo'"),
+        ({"mirror_coef": -1.0}, "mirror_coef=-1.0"),
+    ],
+)
+def test_ppo_config_rejects_bad_values(kw: dict, msg: str) -> None:
+    """A bad PPO setting fails on construction, naming the value and its allowed range."""
+    with pytest.raises(ValueError, match=msg):
+        PPOConfig(**kw)
+
+
 def test_train_checkpoint_resume(tmp_path: Path) -> None:
     ppo = small_ppo()
     per_it = 8 * ppo.num_steps_per_env

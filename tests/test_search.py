@@ -186,6 +186,8 @@ def test_search_quick_cli_writes_the_four_outputs(tmp_path, capsys) -> None:
         (["--speed-min", "3", "--speed-max", "2"], "empty speed grid"),
         (["--ratio-points", "0"], "grid points 0"),
         (["--policy", "/nonexistent/policy"], "not found"),
+        (["--physics-dt", "0"], "physics_dt=0.0 s"),
+        (["--physics-dt", "0.0007"], "whole multiple"),
     ],
 )
 def test_search_bad_input_exits_2(tmp_path, capsys, argv, message) -> None:

@@ -24,8 +24,8 @@ POLICY_DT = 0.025
 
 def substeps_for(physics_dt: float, hold: int = 1) -> int:
     """Physics steps per env step so that `hold` env steps make one 40 Hz policy step."""
-    n = POLICY_DT / physics_dt / hold
-    if physics_dt <= 0 or abs(n - round(n)) > 1e-6 or round(n) < 1:
+    n = POLICY_DT / physics_dt / hold if physics_dt > 0 and hold >= 1 else 0.0
+    if abs(n - round(n)) > 1e-6 or round(n) < 1:  # also for NaN
         raise ValueError(
             f"physics_dt={physics_dt} s with {hold} records per policy step: "
             f"{POLICY_DT} s must be a whole multiple of physics_dt * {hold}"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import sys
 import threading
 from dataclasses import dataclass, field, replace
@@ -72,6 +73,16 @@ class _TrainArgs:
     """Show the progress bar."""
     ppo: PPOConfig = field(default_factory=campaign_ppo)
     """PPO config, e.g. --ppo.learning-rate 1e-4."""
+
+    def __post_init__(self) -> None:
+        """Reject bad values at parse time, before a run folder is touched."""
+        counts = {"envs": (self.envs, 1, 1_000_000), "threads": (self.threads, 1, 1024)}
+        counts["samples"] = (self.samples, 1, 10**13)
+        for name, (v, lo, hi) in counts.items():
+            if not lo <= v <= hi:
+                raise ValueError(f"{name}={v}: allowed integers {lo}..{hi}")
+        if self.max_seconds is not None and not 0 < self.max_seconds < math.inf:
+            raise ValueError(f"max_seconds={self.max_seconds}: allowed range (0, inf) s")
 
 
 @dataclass

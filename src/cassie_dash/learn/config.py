@@ -102,8 +102,47 @@ class PPOConfig:
     seed: int = 0
     """Seed of torch/numpy/python RNGs (network init, action sampling)."""
 
+    def __post_init__(self) -> None:
+        self.validate()
+
     def validate(self, num_envs: int | None = None) -> None:
-        """Raise ``ValueError`` on inconsistent settings."""
+        """Raise ``ValueError`` naming the bad value and its allowed range."""
+        ranges = {  # name: (lo, hi, lo open)
+            "learning_rate": (0.0, 1.0, True),
+            "desired_kl": (0.0, 1.0, True),
+            "gamma": (0.0, 1.0, True),
+            "lam": (0.0, 1.0, False),
+            "clip_param": (0.0, 1.0, True),
+            "init_std": (0.0, 10.0, True),
+            "value_loss_coef": (0.0, 100.0, False),
+            "entropy_coef": (0.0, 1.0, False),
+            "max_grad_norm": (0.0, 1e6, True),
+            "mirror_coef": (0.0, 100.0, False),
+        }
+        for name, (lo, hi, lo_open) in ranges.items():
+            v = getattr(self, name)
+            if not (lo < v <= hi if lo_open else lo <= v <= hi):  # also False for NaN
+                raise ValueError(
+                    f"PPOConfig.{name}={v}: allowed range {'(' if lo_open else '['}{lo}, {hi}]"
+                )
+        counts = {
+            "num_learning_epochs": (self.num_learning_epochs, 1, 1000),
+            "num_mini_batches": (self.num_mini_batches, 1, 100_000),
+            "num_steps_per_env": (self.num_steps_per_env, 1, 100_000),
+            "save_interval": (self.save_interval, 1, 10_000_000),
+            "actor_rnn_num_layers": (self.actor_rnn_num_layers, 1, 2),
+            "critic_rnn_hidden_dim": (self.critic_rnn_hidden_dim, 0, 4096),
+        }
+        for name, (v, lo, hi) in counts.items():
+            if not lo <= v <= hi:
+                raise ValueError(f"PPOConfig.{name}={v}: allowed integers {lo}..{hi}")
+        lo, hi = self.std_range
+        if not 0.0 < lo <= hi:
+            raise ValueError(f"PPOConfig.std_range=({lo}, {hi}): need 0 < min <= max")
+        if self.optimizer not in ("adam", "adamw", "sgd", "rmsprop"):
+            raise ValueError(
+                f"PPOConfig.optimizer={self.optimizer!r}: allowed adam, adamw, sgd or rmsprop"
+            )
         if self.schedule not in ("adaptive", "fixed"):
             raise ValueError(f"schedule must be 'adaptive' or 'fixed', got {self.schedule!r}")
         if self.std_type not in ("scalar", "log"):
@@ -114,8 +153,6 @@ class PPOConfig:
             )
         if self.actor_rnn_hidden_dim <= 0 or self.actor_rnn_num_layers <= 0:
             raise ValueError("the actor must be recurrent (hidden dim and layers > 0)")
-        if self.mirror_coef < 0:
-            raise ValueError("mirror_coef must be >= 0")
         if num_envs is not None and num_envs % self.num_mini_batches:
             raise ValueError(
                 f"num_envs={num_envs} must divide by num_mini_batches={self.num_mini_batches} "
