@@ -166,7 +166,7 @@ def test_rsl_rl_config_mapping() -> None:
         ({"gamma": 1.5}, r"gamma=1.5: allowed range \(0.0, 1.0\]"),
         ({"lam": -0.1}, r"lam=-0.1: allowed range \[0.0, 1.0\]"),
         ({"std_range": (0.5, 0.1)}, r"std_range=\(0.5, 0.1\): need 0 < min <= max"),
-        ({"num_learning_epochs": 0}, "num_learning_epochs=0: allowed integers 1..1000"),
+        ({"num_learning_epochs": 0}, r"num_learning_epochs=0: allowed range \[1, 1000\]"),
         ({"optimizer": "foo"}, "optimizer='foo'"),
         ({"mirror_coef": -1.0}, "mirror_coef=-1.0"),
     ],

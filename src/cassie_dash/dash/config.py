@@ -3,11 +3,12 @@ reasons and the `DashConfig` of the state machine (`controller.DashController`).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import torch
+
+from cassie_dash.checks import check_ranges
 
 STAGES = ("stand", "accelerate", "run", "decelerate", "stop")
 """The five stages, in order; index = stage code. `DONE` follows."""
@@ -117,9 +118,7 @@ class DashConfig:
             "still_window_s": (self.still_window_s, 0.0, 600.0),
             "contact_force": (self.contact_force, 0.0, 1000.0),
         }
-        for name, (v, lo, hi) in checks.items():
-            if not (lo <= v <= hi) or not math.isfinite(v):
-                raise ValueError(f"DashConfig.{name}={v}: allowed range [{lo}, {hi}]")
+        check_ranges("DashConfig", checks)
 
     @property
     def race_limit_s(self) -> float:

@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from cassie_dash.checks import check_ranges
 from cassie_dash.gait import clock
 from cassie_dash.gait.schedule import FREQ_RANGE
 from cassie_dash.io import atomic_write_text
@@ -73,9 +74,7 @@ class PhaseConfig:
             "min_swing_steps": (self.min_swing_steps, 1, 1000),
             "nthread": (self.nthread, 1, 1024),
         }
-        for name, (v, lo, hi) in checks.items():
-            if not lo <= v <= hi:
-                raise ValueError(f"PhaseConfig.{name}={v}: allowed range [{lo}, {hi}]")
+        check_ranges("PhaseConfig", checks)
         if not 0 <= self.settle_steps < self.steps - 1:
             raise ValueError(
                 f"PhaseConfig.settle_steps={self.settle_steps}: allowed range [0, steps - 2]"

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from cassie_dash.checks import check_ranges
 from cassie_dash.dash.phases import check_stop_freq
 from cassie_dash.io import atomic_write
 
@@ -61,9 +62,7 @@ class PoseConfig:
             "every": (self.every, 1, 100_000),
             "nthread": (self.nthread, 1, 1024),
         }
-        for name, (v, lo, hi) in checks.items():
-            if not lo <= v <= hi:
-                raise ValueError(f"PoseConfig.{name}={v}: allowed range [{lo}, {hi}]")
+        check_ranges("PoseConfig", checks)
         if not 0 <= self.settle_steps < self.steps:
             raise ValueError(f"PoseConfig.settle_steps={self.settle_steps}: range [0, steps)")
 

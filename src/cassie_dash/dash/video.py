@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cassie_dash.checks import check_ranges
 from cassie_dash.io import atomic_write
 
 
@@ -33,14 +34,15 @@ class VideoConfig:
     """Overlay text size [px]."""
 
     def __post_init__(self) -> None:
-        for name, (v, lo, hi) in {
-            "width": (self.width, 16, 4096),
-            "height": (self.height, 16, 4096),
-            "every": (self.every, 1, 1000),
-            "font_size": (self.font_size, 6, 200),
-        }.items():
-            if not lo <= v <= hi:
-                raise ValueError(f"VideoConfig.{name}={v}: allowed range [{lo}, {hi}]")
+        check_ranges(
+            "VideoConfig",
+            {
+                "width": (self.width, 16, 4096),
+                "height": (self.height, 16, 4096),
+                "every": (self.every, 1, 1000),
+                "font_size": (self.font_size, 6, 200),
+            },
+        )
 
 
 def ensure_ffmpeg() -> str:

@@ -11,6 +11,8 @@ import json
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
+from cassie_dash.checks import check_ranges
+
 MIRROR_PPO_CLASS = "cassie_dash.learn.mirror_ppo:MirrorPPO"
 RNN_MODEL_CLASS = "rsl_rl.models:RNNModel"
 MLP_MODEL_CLASS = "rsl_rl.models:MLPModel"
@@ -107,25 +109,17 @@ class PPOConfig:
 
     def validate(self, num_envs: int | None = None) -> None:
         """Raise ``ValueError`` naming the bad value and its allowed range."""
-        ranges = {  # name: (lo, hi, lo open)
-            "learning_rate": (0.0, 1.0, True),
-            "desired_kl": (0.0, 1.0, True),
-            "gamma": (0.0, 1.0, True),
-            "lam": (0.0, 1.0, False),
-            "clip_param": (0.0, 1.0, True),
-            "init_std": (0.0, 10.0, True),
-            "value_loss_coef": (0.0, 100.0, False),
-            "entropy_coef": (0.0, 1.0, False),
-            "max_grad_norm": (0.0, 1e6, True),
-            "mirror_coef": (0.0, 100.0, False),
-        }
-        for name, (lo, hi, lo_open) in ranges.items():
-            v = getattr(self, name)
-            if not (lo < v <= hi if lo_open else lo <= v <= hi):  # also False for NaN
-                raise ValueError(
-                    f"PPOConfig.{name}={v}: allowed range {'(' if lo_open else '['}{lo}, {hi}]"
-                )
-        counts = {
+        checks = {
+            "learning_rate": (self.learning_rate, 0.0, 1.0),
+            "desired_kl": (self.desired_kl, 0.0, 1.0),
+            "gamma": (self.gamma, 0.0, 1.0),
+            "clip_param": (self.clip_param, 0.0, 1.0),
+            "init_std": (self.init_std, 0.0, 10.0),
+            "max_grad_norm": (self.max_grad_norm, 0.0, 1e6),
+            "lam": (self.lam, 0.0, 1.0),
+            "value_loss_coef": (self.value_loss_coef, 0.0, 100.0),
+            "entropy_coef": (self.entropy_coef, 0.0, 1.0),
+            "mirror_coef": (self.mirror_coef, 0.0, 100.0),
             "num_learning_epochs": (self.num_learning_epochs, 1, 1000),
             "num_mini_batches": (self.num_mini_batches, 1, 100_000),
             "num_steps_per_env": (self.num_steps_per_env, 1, 100_000),
@@ -133,9 +127,8 @@ class PPOConfig:
             "actor_rnn_num_layers": (self.actor_rnn_num_layers, 1, 2),
             "critic_rnn_hidden_dim": (self.critic_rnn_hidden_dim, 0, 4096),
         }
-        for name, (v, lo, hi) in counts.items():
-            if not lo <= v <= hi:
-                raise ValueError(f"PPOConfig.{name}={v}: allowed integers {lo}..{hi}")
+        positive = ("learning_rate", "desired_kl", "gamma", "clip_param", "init_std")
+        check_ranges("PPOConfig", checks, open_low=(*positive, "max_grad_norm"))
         lo, hi = self.std_range
         if not 0.0 < lo <= hi:
             raise ValueError(f"PPOConfig.std_range=({lo}, {hi}): need 0 < min <= max")

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import torch
 from tensordict import TensorDict
 
+from cassie_dash.checks import check_ranges
 from cassie_dash.model.constants import NEUTRAL, NOMINAL_QPOS
 from cassie_dash.model.mjcf import ModelConfig
 from cassie_dash.sim.backend import SimBackend, SimState
@@ -104,9 +105,7 @@ class EnvConfig:
             "max_tilt_deg": (self.max_tilt_deg, 1.0, 90.0),
             "fall_penalty": (self.fall_penalty, 0.0, 1000.0),
         }
-        for name, (v, lo, hi) in checks.items():
-            if not (lo <= v <= hi):
-                raise ValueError(f"{type(self).__name__}.{name}={v}: allowed range [{lo}, {hi}]")
+        check_ranges(type(self).__name__, checks)
 
 
 class CassieEnv:
