@@ -66,6 +66,13 @@ def test_eval_run_bad_input(random_policy: str, capsys) -> None:
     assert main(["eval", "run", "--policy", random_policy, "--speeds", "9"]) == 2
     assert "allowed range" in capsys.readouterr().out
     assert main(["eval", "run", "--policy", "/nonexistent/policy"]) == 2
+    for flags, msg in (
+        (["--episodes", "0"], "episodes=0: allowed range [1, 100000]"),
+        (["--physics-dt", "0"], "physics_dt=0.0 s"),
+        (["--physics-dt", "0.0007"], "whole multiple"),
+    ):
+        assert main(["eval", "run", "--policy", random_policy, "--speeds", "1", *flags]) == 2
+        assert msg in capsys.readouterr().out
 
 
 @pytest.mark.parametrize(

@@ -9,7 +9,9 @@ from dataclasses import asdict, dataclass, replace
 
 import torch
 
+from cassie_dash.analysis.batch import substeps_for
 from cassie_dash.analysis.rollout import ActorPolicy, cost_of_transport, eval_config, rollout
+from cassie_dash.checks import check_ranges
 from cassie_dash.gait import clock
 from cassie_dash.gait.schedule import GaitSchedule, HandTuned
 from cassie_dash.model.mjcf import ModelConfig
@@ -60,10 +62,12 @@ def evaluate_run(
         raise ValueError(f"speeds {bad}: allowed range [0, 6] m/s")
     if seconds <= settle_s:
         raise ValueError(f"seconds={seconds} must exceed settle_s={settle_s}")
+    check_ranges("eval", {"episodes": (episodes, 1, 100_000), "settle_s": (settle_s, 0, 3600)})
+    check_ranges("eval", {"ramp_s": (ramp_s, 0, 3600), "seconds": (seconds, 0, 36_000)})
+    substeps = substeps_for(physics_dt)  # 25 ms must be a whole number of physics steps
     schedule = schedule or HandTuned()
     cmd = torch.tensor(speeds, dtype=torch.float32).repeat_interleave(episodes)
     n = int(cmd.numel())
-    substeps = round(0.025 / physics_dt)
     model = ModelConfig(timestep=physics_dt)
     rc = replace(randomization or RandomizationConfig(), enabled=dr)
     env = RunTask(
