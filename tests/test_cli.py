@@ -78,9 +78,9 @@ def test_eval_run_bad_input(random_policy: str, capsys) -> None:
 @pytest.mark.parametrize(
     ("flags", "msg"),
     [
-        (["--samples", "-5"], "samples=-5: allowed integers"),
-        (["--envs", "0"], "envs=0: allowed integers"),
-        (["--max-seconds", "-1"], "max_seconds=-1.0: allowed range"),
+        (["--samples", "-5"], "train.samples=-5: allowed range [1, "),
+        (["--envs", "0"], "train.envs=0: allowed range [1, 1000000]"),
+        (["--max-seconds", "-1"], "train.max_seconds=-1.0: allowed range (0.0, "),
         (["--ppo.gamma", "1.5"], "gamma=1.5: allowed range"),
     ],
 )

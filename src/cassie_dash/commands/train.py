@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import sys
 import threading
 from dataclasses import dataclass, field, replace
@@ -11,6 +10,7 @@ from typing import Literal
 
 import tyro
 
+from cassie_dash.checks import check_ranges
 from cassie_dash.cli import _table, command, emit_json
 from cassie_dash.learn.config import PPOConfig, TrainConfig
 from cassie_dash.model.mjcf import ModelConfig
@@ -76,13 +76,11 @@ class _TrainArgs:
 
     def __post_init__(self) -> None:
         """Reject bad values at parse time, before a run folder is touched."""
-        counts = {"envs": (self.envs, 1, 1_000_000), "threads": (self.threads, 1, 1024)}
-        counts["samples"] = (self.samples, 1, 10**13)
-        for name, (v, lo, hi) in counts.items():
-            if not lo <= v <= hi:
-                raise ValueError(f"{name}={v}: allowed integers {lo}..{hi}")
-        if self.max_seconds is not None and not 0 < self.max_seconds < math.inf:
-            raise ValueError(f"max_seconds={self.max_seconds}: allowed range (0, inf) s")
+        checks = {"envs": (self.envs, 1, 1_000_000), "threads": (self.threads, 1, 1024)}
+        checks["samples"] = (self.samples, 1, 10**13)
+        if self.max_seconds is not None:
+            checks["max_seconds"] = (self.max_seconds, 0.0, 1e9)
+        check_ranges("train", checks, open_low=("max_seconds",))
 
 
 @dataclass
