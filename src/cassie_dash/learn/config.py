@@ -124,6 +124,7 @@ class PPOConfig:
             "num_mini_batches": (self.num_mini_batches, 1, 100_000),
             "num_steps_per_env": (self.num_steps_per_env, 1, 100_000),
             "save_interval": (self.save_interval, 1, 10_000_000),
+            "actor_rnn_hidden_dim": (self.actor_rnn_hidden_dim, 1, 4096),  # the actor is an LSTM
             "actor_rnn_num_layers": (self.actor_rnn_num_layers, 1, 2),
             "critic_rnn_hidden_dim": (self.critic_rnn_hidden_dim, 0, 4096),
         }
@@ -144,8 +145,6 @@ class PPOConfig:
             raise ValueError(
                 f"mirror_hidden must be 'stored' or 'zeros', got {self.mirror_hidden!r}"
             )
-        if self.actor_rnn_hidden_dim <= 0 or self.actor_rnn_num_layers <= 0:
-            raise ValueError("the actor must be recurrent (hidden dim and layers > 0)")
         if num_envs is not None and num_envs % self.num_mini_batches:
             raise ValueError(
                 f"num_envs={num_envs} must divide by num_mini_batches={self.num_mini_batches} "
