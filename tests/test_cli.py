@@ -94,6 +94,24 @@ def test_train_bad_input_touches_nothing(tmp_path, capsys, flags: list[str], msg
     assert not out.exists()
 
 
+@pytest.mark.parametrize(
+    ("argv", "msg"),
+    [
+        (["bench", "env", "--envs", "-3"], "bench env.envs=-3: allowed range [1, 1000000]"),
+        (["bench", "env", "--threads", "0"], "bench env.threads=0: allowed range [1, 1024]"),
+        (["bench", "train", "--envs", "0"], "bench train.envs=0: allowed range [1, 1000000]"),
+        (["bench", "warp", "--worlds", "64", "0"], "bench warp.worlds[1]=0: allowed range"),
+        (["bench", "warp", "--steps", "0"], "bench warp.steps=0: allowed range"),
+    ],
+)
+def test_bench_bad_input(capsys, argv: list[str], msg: str) -> None:
+    """Benchmarks refuse a bad size at parse time, before anything is built or timed."""
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    assert e.value.code == 2
+    assert msg in " ".join(re.sub("[\u2500-\u257f]", " ", capsys.readouterr().err).split())
+
+
 def test_eval_run_randomization_ranges(random_policy: str, capsys, monkeypatch) -> None:
     """`--randomization.*` reaches the evaluation's env with --dr; a bad range is refused."""
     from cassie_dash.tasks import run as run_mod

@@ -19,6 +19,8 @@ from dataclasses import dataclass
 
 import tyro
 
+from cassie_dash.checks import check_ranges
+
 Command = Callable[[list[str], str], int]
 COMMANDS: dict[str, Command] = {}
 
@@ -73,6 +75,11 @@ class BenchEnvArgs:
     """Number of worlds."""
     threads: int = 2
     """Simulator threads."""
+
+    def __post_init__(self) -> None:
+        check_ranges(
+            "bench env", {"envs": (self.envs, 1, 1_000_000), "threads": (self.threads, 1, 1024)}
+        )
 
 
 @command("bench env")

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import torch
 import tyro
 
+from cassie_dash.checks import check_ranges
 from cassie_dash.cli import command
 
 
@@ -28,6 +29,11 @@ class BenchWarpArgs:
     """Warp/torch device."""
     task: bool = False
     """Time the whole running task (rewards, observations, resets) instead of the simulator."""
+
+    def __post_init__(self) -> None:
+        checks = {"substeps": (self.substeps, 1, 1000), "steps": (self.steps, 1, 10**6)}
+        checks |= {f"worlds[{i}]": (n, 1, 10**7) for i, n in enumerate(self.worlds)}
+        check_ranges("bench warp", checks)
 
 
 @command("bench warp")

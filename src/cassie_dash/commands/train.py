@@ -190,6 +190,9 @@ class BenchTrainArgs:
     envs: int = 64
     """Parallel worlds."""
 
+    def __post_init__(self) -> None:
+        check_ranges("bench train", {"envs": (self.envs, 1, 1_000_000)})
+
 
 @command("bench train")
 def bench_train_cmd(argv: list[str], prog: str) -> int:
