@@ -119,6 +119,8 @@ def test_bad_input_exits_2(policies, tmp_path, capsys) -> None:
     assert "speed=6.0 m/s: allowed range (0, 5]" in capsys.readouterr().err
     assert main([*argv, "--study-speed", "2", "--study-stop"]) == 2
     assert "choose one study" in capsys.readouterr().err
+    assert main([*argv, "--study-speed"]) == 2  # the flag with no speeds is not a plain dash
+    assert "give at least one speed" in capsys.readouterr().err
 
 
 def test_pose_library_roundtrip(tmp_path) -> None:

@@ -256,6 +256,8 @@ def _dash(args: DashArgs) -> int:
     resolve(cfg.schedule)  # a bad schedule fails before any simulation
     if args.study_stop and args.study_speed:
         raise ValueError("--study-stop and --study-speed: choose one study per run")
+    if args.study_speed is not None and not args.study_speed:
+        raise ValueError("--study-speed: give at least one speed command, e.g. --study-speed 4 5")
     for v in args.study_speed or ():
         replace(cfg, speed=v)  # a bad speed fails before any simulation
     default_n = 25 if args.study_stop else 10 if args.study_speed else 1
