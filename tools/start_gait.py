@@ -2,10 +2,10 @@
 
 Usage: python tools/start_gait.py [SPEED [SECONDS [RUN_POLICY]]] (defaults 5 m/s, 2 s,
 policies/run). Runs one batched dash start per (ratio, freq) of a grid within the training box
-around the schedule at SPEED (+-0.2 ratio, +-0.3 Hz), every world from the same start pose,
-with those gait inputs for the first SECONDS after the signal and the dash's own afterwards
-(world 0: the dash's gait throughout). Prints pelvis x at 3, 5 and 8 s after the signal, best
-first: a start gait that accelerated harder would lead at 3-5 s.
+around the schedule at SPEED (ratio -0.2 to +0.1, freq -0.3 to +0.15 Hz), every world from the
+same start pose, with those gait inputs for the first SECONDS after the signal and the dash's
+own afterwards (world 0: the dash's gait throughout). Prints pelvis x at 3, 5 and 8 s after the
+signal, best first: a start gait that accelerated harder would lead at 3-5 s.
 """
 
 import itertools
@@ -25,8 +25,8 @@ MARKS = (3.0, 5.0, 8.0)
 def main(speed: float = 5.0, seconds: float = 2.0, run_path: str = "policies/run") -> None:
     run, stand = load_policies(run_path, "policies/stand")
     cfg = replace(DashConfig(), speed=speed)
-    r, f = resolve(cfg.schedule)(torch.tensor([speed]))
-    r0, f0 = float(r[0]), float(f[0])
+    r_dash, f_dash = resolve(cfg.schedule)(torch.tensor([speed]))
+    r0, f0 = float(r_dash[0]), float(f_dash[0])
     grid = [(None, None)] + [
         (round(r, 3), round(f, 3))
         for r, f in itertools.product(
