@@ -194,6 +194,9 @@ def test_fall_mid_run_is_a_failure_at_that_stage() -> None:
     row = out.rows()[1]
     assert row["fell_stage"] == "run" and row["fail_reason"] == "fell"
     assert math.isnan(row["time_s"])
+    assert row["t_fall"] == pytest.approx((k_run + 1) * DT)  # the step that terminated
+    assert row["x_fall"] == pytest.approx(float(out.record.x[k_run, 1]))
+    assert math.isnan(out.rows()[0]["t_fall"]) and math.isnan(out.rows()[0]["x_fall"])
     s = summarize(out)
     assert s["success"] == 0.5 and s["n_success"] == 1
 

@@ -78,6 +78,38 @@ def test_dash_command_writes_outputs_and_json(policies, tmp_path, capsys) -> Non
     assert (out / "speed.png").stat().st_size > 1000 and (out / "summary.json").is_file()
 
 
+def test_randomized_dash_writes_each_trials_robot(policies, tmp_path, capsys) -> None:
+    out = tmp_path / "dr"
+    argv = ["dash", "--run-policy", policies["run"], "--stand-policy", policies["stand"]]
+    assert main([*argv, *SHORT, "--trials", "3", "--dr", "--out", str(out)]) == 0
+    rows = list(csv.DictReader((out / "robots.csv").open()))
+    trials = list(csv.DictReader((out / "trials.csv").open()))
+    assert [r["trial"] for r in rows] == ["0", "1", "2"]
+    assert [r["success"] for r in rows] == [t["success"] for t in trials]
+    friction = [float(r["friction"]) for r in rows]
+    assert all(0.8 <= f <= 1.2 for f in friction) and len(set(friction)) == 3
+    assert all(0.75 <= float(r["mass"]) <= 1.25 for r in rows)
+    assert all(0.9 <= float(r["efficiency"]) <= 1.0 for r in rows)
+
+
+def test_robot_rows_mass_is_the_whole_robots_mass_ratio() -> None:
+    """Oracle: the vectorized whole-robot mass multiplier against a plain loop over bodies."""
+    from cassie_dash.dash.trials import robot_rows
+
+    env = make_dash_env(2, dr=True, nthread=1)
+    place_at_start(env, -0.5)
+    out = DashController(
+        env, ZeroPolicy(), ZeroPolicy(), GaitPhases(start_phase=0.05, apex_phase=(0.8, 0.8)),
+        DashConfig(distance=1.0, stand_s=0.1, accel_s=0.1, max_race_s=0.2),
+    ).run()  # fmt: skip
+    nominal = env.sim.model.body_mass
+    for i, row in enumerate(robot_rows(env, out)):
+        scale = env.params["mass_scale"][i]
+        loop = sum(float(m) * float(s) for m, s in zip(nominal, scale, strict=True))
+        assert row["mass"] == pytest.approx(loop / float(nominal.sum()), rel=1e-5)
+        assert row["friction"] == pytest.approx(float(env.params["friction_scale"][i]))
+
+
 def test_stop_study_command(policies, tmp_path, capsys) -> None:
     out = tmp_path / "study"
     argv = ["dash", "--run-policy", policies["run"], "--stand-policy", policies["stand"]]

@@ -190,7 +190,8 @@ class DashArgs:
     trials: int | None = None
     """Trials as batched worlds (default 1; with --study-stop, per strategy, default 25)."""
     dr: bool = False
-    """Dynamics randomization and sensor noise (else the deterministic evaluation task)."""
+    """Dynamics randomization and sensor noise (else the deterministic evaluation task); the
+    trials also write robots.csv, each trial's robot beside its result."""
     video: bool = False
     """Render trial 0 to dash.mp4 (headless: MUJOCO_GL=egl; needs ffmpeg)."""
     out: str = "runs/dash"
@@ -292,6 +293,9 @@ def _dash(args: DashArgs) -> int:
     _speed_figure(outcome, env.policy_dt, out / "speed.png")
     _print_trials(outcome, summary)
     written = [out / "trials.csv", out / "splits.csv", out / "speed.png", out / "summary.json"]
+    if args.dr:
+        T.write_robots_csv(env, outcome, out / "robots.csv")
+        written.append(out / "robots.csv")
     if args.video:
         written.append(_video(outcome, env, out / "dash.mp4"))
     print("wrote " + ", ".join(str(p) for p in written))

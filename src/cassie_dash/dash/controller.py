@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from typing import Any
 
 import torch
@@ -41,6 +41,7 @@ from cassie_dash.dash.config import (
     DashConfig,
     strategy_codes,
 )
+from cassie_dash.dash.outcome import DashOutcome, DashRecord
 from cassie_dash.dash.phases import GaitPhases
 from cassie_dash.gait.schedule import FREQ_RANGE, GaitSchedule, resolve
 from cassie_dash.model.geometry import FOOT_REACH
@@ -69,56 +70,6 @@ def place_at_start(env: Any, x0: float, source: torch.Tensor | None = None) -> N
     env.prev_base_vel = torch.zeros(n, 3)
     env._state = env._make_state(env.sim.read())
     env._obs = env._observe(env._state)
-
-
-@dataclass
-class DashRecord:
-    """Per-step records after each policy step (time = (k + 1) dt since the controller start)."""
-
-    time: torch.Tensor  # (T,)
-    x: torch.Tensor  # (T, N) pelvis x [m]
-    speed: torch.Tensor  # (T, N) pelvis forward speed [m/s]
-    cmd: torch.Tensor  # (T, N) speed command applied in the step [m/s]
-    stage: torch.Tensor  # (T, N) stage code during the step (DONE after the end)
-    mode: torch.Tensor  # (T, N) active policy: RUN 0, STAND 1
-    qpos: torch.Tensor | None  # (T, nq) of the recorded world, for rendering
-
-
-@dataclass
-class DashOutcome:
-    """Per-world results."""
-
-    success: torch.Tensor  # (N,) bool
-    finish_time: torch.Tensor  # (N,) race time at the finish line [s], NaN if not reached
-    times: torch.Tensor  # (N, len(EVENTS)) controller time of each event [s], NaN if not reached
-    fell_stage: torch.Tensor  # (N,) stage code where it fell, -1 if it did not
-    reason: torch.Tensor  # (N,) failure reason code (REASONS), 0 on success
-    strategy: torch.Tensor  # (N,) stop strategy code
-    distance: float
-    record: DashRecord | None = None
-
-    @property
-    def avg_speed(self) -> torch.Tensor:
-        """(N,) distance / race time [m/s] (NaN if the line was not reached)."""
-        return self.distance / self.finish_time
-
-    def rows(self) -> list[dict[str, Any]]:
-        """One dict per trial (the trials.csv columns)."""
-        out = []
-        for i in range(int(self.success.numel())):
-            row: dict[str, Any] = {
-                "trial": i,
-                "time_s": float(self.finish_time[i]),
-                "avg_speed": float(self.avg_speed[i]),
-                "success": bool(self.success[i]),
-                "stop": STOP_STRATEGIES[int(self.strategy[i])],
-            }
-            row |= {f"t_{e}": float(self.times[i, j]) for j, e in enumerate(EVENTS)}
-            fs = int(self.fell_stage[i])
-            row["fell_stage"] = STAGES[fs] if fs >= 0 else ""
-            row["fail_reason"] = REASONS[int(self.reason[i])]
-            out.append(row)
-        return out
 
 
 class DashController:
@@ -162,6 +113,7 @@ class DashController:
         self.failed = torch.zeros(n, dtype=torch.bool)
         self.reason = torch.zeros(n, dtype=torch.long)
         self.fell_stage = torch.full((n,), -1, dtype=torch.long)
+        self.fall = torch.full((n, 2), float("nan"))
         self.times = torch.full((n, len(EVENTS)), float("nan"))
         self.finish_time = torch.full((n,), float("nan"))
         self.success = torch.zeros(n, dtype=torch.bool)
@@ -343,9 +295,10 @@ class DashController:
         _, _, _, extras = env.step(action)
         st = env._state
         fell = act & extras["terminated"].bool()
-        self.fell_stage[fell] = stage_before[fell]
-        self._fail(fell, "fell")
         x, d = st.base_pos[:, 0], self.cfg.distance
+        self.fell_stage[fell] = stage_before[fell]
+        self.fall[fell] = torch.stack([torch.full_like(x, t + self.dt), x], -1)[fell]
+        self._fail(fell, "fell")
         cross = self.active & ((self.stage == 1) | (self.stage == 2)) & (x_prev < d) & (x >= d)
         if bool(cross.any()):
             frac = ((d - x_prev) / (x - x_prev).clamp(min=1e-9)).clamp(0.0, 1.0)
@@ -397,6 +350,7 @@ class DashController:
             finish_time=self.finish_time.clone(),
             times=self.times.clone(),
             fell_stage=self.fell_stage.clone(),
+            fall=self.fall.clone(),
             reason=self.reason.clone(),
             strategy=self.strategy.clone(),
             distance=self.cfg.distance,

@@ -19,14 +19,14 @@ from typing import Any
 
 import torch
 
-from cassie_dash.dash.config import EVENTS
+from cassie_dash.dash.config import EVENTS, STAGES
 from cassie_dash.dash.controller import (
     STOP_STRATEGIES,
     DashConfig,
     DashController,
-    DashOutcome,
     place_at_start,
 )
+from cassie_dash.dash.outcome import DashOutcome
 from cassie_dash.dash.phases import GaitPhases, policy_sha256
 from cassie_dash.dash.splits import Splits, dash_splits
 from cassie_dash.io import atomic_write_text
@@ -166,8 +166,9 @@ def _csv_text(rows: list[dict[str, Any]]) -> str:
 
 def write_trials_csv(out: DashOutcome, path: str | Path) -> None:
     """trials.csv: trial, time_s, avg_speed, cruise_speed, start_loss_s, success, stop,
-    t_<event> ..., fell_stage, reason; and beside it splits.csv: trial and the race time at
-    every 10 m mark (`<m>m`, the last the finish; empty where not reached)."""
+    t_<event> ..., fell_stage, t_fall, x_fall (controller time and pelvis x of a fall),
+    fail_reason; and beside it splits.csv: trial and the race time at every 10 m mark (`<m>m`,
+    the last the finish; empty where not reached)."""
     rows, sp = out.rows(), splits_of(out)
     if sp is not None:
         extra = [
@@ -182,6 +183,42 @@ def write_trials_csv(out: DashOutcome, path: str | Path) -> None:
         ]
         atomic_write_text(Path(path).with_name("splits.csv"), _csv_text(split_rows))
     atomic_write_text(path, _csv_text(rows))
+
+
+def robot_rows(env: Any, out: DashOutcome) -> list[dict[str, Any]]:
+    """One row per trial: the robot its world drew (multipliers of the nominal model; means over
+    joints / motors / springs; `mass`: whole-robot mass) beside its result, so a randomized
+    batch shows which robots fall or run slow."""
+    p = {k: v.detach().cpu() for k, v in env.params.items()}
+    nominal = torch.as_tensor(env.sim.model.body_mass, dtype=torch.float32)
+    mass = (p["mass_scale"] * nominal).sum(-1) / nominal.sum()
+    cols = {
+        "friction": p["friction_scale"],
+        "mass": mass,
+        "kp": p["kp_scale"].mean(-1),
+        "kd": p["kd_scale"].mean(-1),
+        "efficiency": p["torque_efficiency"].mean(-1),
+        "damping": p["damping_scale"].mean(-1),
+        "spring": p["spring_scale"].mean(-1),
+        "contact_stiffness": p["contact_stiffness_scale"],
+    }
+    sp = splits_of(out)
+    rows = []
+    for i in range(int(out.success.numel())):
+        row: dict[str, Any] = {"trial": i, "success": bool(out.success[i])}
+        row |= {k: float(v[i]) for k, v in cols.items()}
+        row["time_s"] = float(out.finish_time[i])
+        row["cruise_speed"] = float(sp.cruise_speed[i]) if sp else float("nan")
+        fs = int(out.fell_stage[i])
+        row["fell_stage"] = STAGES[fs] if fs >= 0 else ""
+        rows.append(row)
+    return rows
+
+
+def write_robots_csv(env: Any, out: DashOutcome, path: str | Path) -> None:
+    """robots.csv (randomized trials): trial, success, the robot's multipliers, time_s,
+    cruise_speed, fell_stage (`robot_rows`)."""
+    atomic_write_text(path, _csv_text(robot_rows(env, out)))
 
 
 def _insert_after(row: dict[str, Any], key: str, extra: dict[str, Any]) -> dict[str, Any]:
