@@ -81,6 +81,26 @@ class _TrainArgs:
         if self.max_seconds is not None:
             checks["max_seconds"] = (self.max_seconds, 0.0, 1e9)
         check_ranges("train", checks, open_low=("max_seconds",))
+        self._refuse_shadowed()
+
+    def _refuse_shadowed(self) -> None:
+        """--envs / --threads / --seed set the task's num_envs / nthread / seed: a different
+        --task.num-envs (etc.) would be dropped without a word, so it is an error instead."""
+        task = getattr(self, "task", None)
+        if task is None:
+            return
+        default = type(self).__dataclass_fields__["task"].default_factory()  # type: ignore[misc]
+        for name, flag, value in (
+            ("num_envs", "--envs", self.envs),
+            ("nthread", "--threads", self.threads),
+            ("seed", "--seed", self.seed),
+        ):
+            given = getattr(task, name)
+            if given != getattr(default, name) and given != value:
+                raise ValueError(
+                    f"train.task.{name}={given}: set by {flag} (now {value}); "
+                    f"give {flag} {given} instead"
+                )
 
 
 @dataclass

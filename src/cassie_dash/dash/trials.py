@@ -34,13 +34,16 @@ from cassie_dash.io import atomic_write_text
 RUN_OBS_DIM, STAND_OBS_DIM = 40, 35
 
 
-def make_dash_env(n: int, dr: bool = False, seed: int = 0, nthread: int = 2) -> Any:
-    """The evaluation running task for `n` trials, 2 kHz physics, auto-reset off."""
+def make_dash_env(
+    n: int, dr: bool = False, seed: int = 0, nthread: int = 2, **overrides: Any
+) -> Any:
+    """The evaluation running task for `n` trials, 2 kHz physics, auto-reset off; `overrides`:
+    RunTaskConfig fields (e.g. one randomization knob held at nominal, for a study)."""
     from cassie_dash.analysis.rollout import eval_config
     from cassie_dash.model.mjcf import ModelConfig
     from cassie_dash.tasks.run import RunTask
 
-    cfg = eval_config(n, dr=dr, seed=seed, nthread=nthread)
+    cfg = eval_config(n, dr=dr, seed=seed, nthread=nthread, **overrides)
     env = RunTask(replace(cfg, substeps=50, model=ModelConfig(timestep=0.0005)))
     env.auto_reset = False
     return env
