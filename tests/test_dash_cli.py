@@ -97,7 +97,6 @@ def test_robot_rows_mass_is_the_whole_robots_mass_ratio() -> None:
     from cassie_dash.dash.trials import robot_rows
 
     env = make_dash_env(2, dr=True, nthread=1)
-    place_at_start(env, -0.5)
     out = DashController(
         env, ZeroPolicy(), ZeroPolicy(), GaitPhases(start_phase=0.05, apex_phase=(0.8, 0.8)),
         DashConfig(distance=1.0, stand_s=0.1, accel_s=0.1, max_race_s=0.2),

@@ -297,7 +297,7 @@ class DashController:
         fell = act & extras["terminated"].bool()
         x, d = st.base_pos[:, 0], self.cfg.distance
         self.fell_stage[fell] = stage_before[fell]
-        self.fall[fell] = torch.stack([torch.full_like(x, t + self.dt), x], -1)[fell]
+        self.fall[fell, 0], self.fall[fell, 1] = t + self.dt, x[fell]
         self._fail(fell, "fell")
         cross = self.active & ((self.stage == 1) | (self.stage == 2)) & (x_prev < d) & (x >= d)
         if bool(cross.any()):

@@ -19,7 +19,7 @@ from typing import Any
 
 import torch
 
-from cassie_dash.dash.config import EVENTS, STAGES
+from cassie_dash.dash.config import EVENTS
 from cassie_dash.dash.controller import (
     STOP_STRATEGIES,
     DashConfig,
@@ -207,13 +207,12 @@ def robot_rows(env: Any, out: DashOutcome) -> list[dict[str, Any]]:
     }
     sp = splits_of(out)
     rows = []
-    for i in range(int(out.success.numel())):
-        row: dict[str, Any] = {"trial": i, "success": bool(out.success[i])}
+    for i, trial in enumerate(out.rows()):
+        row: dict[str, Any] = {"trial": i, "success": trial["success"]}
         row |= {k: float(v[i]) for k, v in cols.items()}
-        row["time_s"] = float(out.finish_time[i])
+        row["time_s"] = trial["time_s"]
         row["cruise_speed"] = float(sp.cruise_speed[i]) if sp else float("nan")
-        fs = int(out.fell_stage[i])
-        row["fell_stage"] = STAGES[fs] if fs >= 0 else ""
+        row["fell_stage"] = trial["fell_stage"]
         rows.append(row)
     return rows
 
