@@ -423,6 +423,30 @@ def test_dash_start_faces_down_the_track() -> None:
     assert not torch.allclose(hips[0], hips[1])
 
 
+def test_paired_starts_pair_the_randomized_robots() -> None:
+    """With randomization, a paired world gets its source's robot as well as its pose: the same
+    model parameters and encoder offsets, and (sensor noise off) the same motion bit for bit,
+    while unpaired worlds differ."""
+    from cassie_dash.dash.controller import place_at_start
+    from cassie_dash.dash.trials import make_dash_env
+    from cassie_dash.tasks.env import NoiseConfig
+
+    env = make_dash_env(4, dr=True, nthread=1, noise=NoiseConfig(enabled=False))
+    place_at_start(env, -0.2, torch.tensor([0, 1, 0, 1]))
+    for name, v in env.params.items():
+        assert torch.equal(v[0], v[2]) and torch.equal(v[1], v[3]), name
+    assert not torch.equal(env.params["friction_scale"][0], env.params["friction_scale"][1])
+    assert torch.equal(env.encoder_offset[0], env.encoder_offset[2])
+    robot = env._obs["policy"][:, :35]  # the rest: commands and clock, which the dash sets
+    assert torch.equal(robot[0], robot[2]) and not torch.equal(robot[0], robot[1])
+    env.auto_reset = False
+    for _ in range(10):
+        env.step(0.3 * torch.ones(4, 10))
+    q = env.sim.read().qpos
+    assert torch.equal(q[0], q[2]) and torch.equal(q[1], q[3])
+    assert not torch.allclose(q[0], q[1])
+
+
 def test_splits_of_a_scripted_dash() -> None:
     """The finish split is the controller's race time; cruising is the commanded speed; the
     start costs the linear ramp's lost distance: sum over its 10 steps of (1 - (k+1)/10) dt."""
@@ -506,7 +530,7 @@ def test_speed_study_rows_on_a_scripted_dash(monkeypatch, tmp_path) -> None:
 
     monkeypatch.setattr(T, "make_dash_env", lambda n, **kw: FakeEnv(n))
     monkeypatch.setattr(T, "place_at_start", lambda env, x0, source=None: env.place(x0))
-    rows, out = T.speed_study(FakePolicy(1.0), FakePolicy(0.0), PHASES, [1.0, 2.0], CFG, trials=3)
+    rows, out, _ = T.speed_study(FakePolicy(1.0), FakePolicy(0.0), PHASES, [1.0, 2.0], CFG, trials=3)
     assert [(r["speed"], r["trials"], r["success"]) for r in rows] == [(1.0, 3, 3), (2.0, 3, 3)]
     assert int(out.success.numel()) == 6
     for r in rows:

@@ -120,15 +120,23 @@ def test_stop_study_command(policies, tmp_path, capsys) -> None:
     assert len(list(csv.DictReader((out / "stop_study.csv").open()))) == 3
 
 
-def test_speed_study_command(policies, tmp_path, capsys) -> None:
+def test_speed_study_command_pairs_randomized_robots(policies, tmp_path, capsys) -> None:
+    """With --dr, trial i at every speed drives robot i: robots.csv shows the pairing."""
     out = tmp_path / "speeds"
     argv = ["dash", "--run-policy", policies["run"], "--stand-policy", policies["stand"]]
-    argv += [*SHORT, "--study-speed", "1", "2", "--trials", "1", "--out", str(out), "--json"]
-    assert main(argv) == 0
+    argv += [*SHORT, "--study-speed", "1", "2", "--trials", "2", "--dr", "--out", str(out)]
+    assert main([*argv, "--json"]) == 0
     res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert [(r["speed"], r["trials"]) for r in res["study"]] == [(1.0, 1), (2.0, 1)]
+    assert [(r["speed"], r["trials"]) for r in res["study"]] == [(1.0, 2), (2.0, 2)]
     assert len(list(csv.DictReader((out / "speed_study.csv").open()))) == 2
     assert (out / "speed_study.png").stat().st_size > 1000
+    trials = list(csv.DictReader((out / "trials.csv").open()))
+    assert [float(t["speed"]) for t in trials] == [1.0, 1.0, 2.0, 2.0]
+    robots = list(csv.DictReader((out / "robots.csv").open()))
+    assert [r["robot"] for r in robots] == ["0", "1", "0", "1"]
+    for col in ("friction", "mass", "kp", "efficiency", "contact_stiffness"):
+        assert robots[0][col] == robots[2][col] and robots[1][col] == robots[3][col], col
+    assert robots[0]["friction"] != robots[1]["friction"]
 
 
 def test_bad_input_exits_2(policies, tmp_path, capsys) -> None:

@@ -19,7 +19,7 @@ import numpy as np
 import tyro
 
 from cassie_dash.cli import _table, command, emit_json
-from cassie_dash.dash.controller import EVENTS, STAGES, DashConfig
+from cassie_dash.dash.controller import EVENTS, DashConfig
 
 BAD_INPUT = 2
 
@@ -200,11 +200,12 @@ class DashArgs:
     """Last stdout line: one JSON object (time_s, avg_speed: means over successful trials;
     success: bool for one trial, else the successful fraction; trials)."""
     study_stop: bool = False
-    """Compare the stop strategies (immediate, apex, apex-neg), paired trials; stop_study.csv."""
+    """Compare the stop strategies (immediate, apex, apex-neg), paired trials (the same start
+    and, with --dr, the same robot for every strategy); stop_study.csv."""
     study_speed: tuple[float, ...] | None = None
     """Race time vs speed command: --trials dashes (default 10) at each of these speeds, paired
-    starts (with --dr every world its own robot), one batch; speed_study.csv and
-    speed_study.png (with the paper's dashes)."""
+    starts (with --dr also paired robots), one batch; speed_study.csv and speed_study.png
+    (with the paper's dashes)."""
     run_policy: str = "policies/run"
     """Running policy folder (with phases.json) or checkpoint .pt."""
     stand_policy: str = "policies/stand"
@@ -271,18 +272,8 @@ def _dash(args: DashArgs) -> int:
     phases = T.phases_for(args.run_policy, args.phases)
     out = Path(args.out)
     common = dict(dr=args.dr, seed=args.seed, nthread=args.threads, progress=True)
-    if args.study_speed:
-        return _speed_study(args, cfg, run_p, stand_p, phases, n, common)
-    if args.study_stop:
-        rows, outcome = T.stop_study(run_p, stand_p, phases, cfg, trials=n, **common)
-        T.write_study_csv(rows, out / "stop_study.csv")
-        T.write_trials_csv(outcome, out / "trials.csv")
-        _table([{k: (f"{v:.3f}" if isinstance(v, float) else v) for k, v in r.items()}
-                for r in rows])  # fmt: skip
-        print(f"wrote {out / 'stop_study.csv'}, {out / 'trials.csv'}")
-        if args.json:
-            emit_json({"study": rows, "trials_per_strategy": n, "speed": cfg.speed})
-        return 0
+    if args.study_speed or args.study_stop:
+        return _study(args, cfg, run_p, stand_p, phases, n, common)
     outcome, env = T.run_trials(
         run_p, stand_p, phases, cfg, trials=n, record_world=0 if args.video else None, **common
     )
@@ -297,30 +288,49 @@ def _dash(args: DashArgs) -> int:
         T.write_robots_csv(env, outcome, out / "robots.csv")
         written.append(out / "robots.csv")
     if args.video:
-        written.append(_video(outcome, env, out / "dash.mp4"))
+        from cassie_dash.dash.video import render_outcome
+
+        frames = render_outcome(outcome, env, out / "dash.mp4")
+        print(f"video: {frames} frames")
+        written.append(out / "dash.mp4")
     print("wrote " + ", ".join(str(p) for p in written))
     if args.json:
         emit_json(summary)
     return 0
 
 
-def _speed_study(
+def _study(
     args: DashArgs, cfg: DashConfig, run_p: Any, stand_p: Any, phases: Any, n: int, common: dict
 ) -> int:
+    """--study-speed or --study-stop: the study's table and CSV, trials.csv (and with --dr
+    robots.csv: the studies pair robots, trial i of every group drives robot i)."""
     from cassie_dash.dash import trials as T
-    from cassie_dash.dash.figures import plot_speed_study
 
-    speeds = list(args.study_speed or ())
-    rows, outcome = T.speed_study(run_p, stand_p, phases, speeds, cfg, trials=n, **common)
     out = Path(args.out)
-    T.write_speed_study_csv(rows, out / "speed_study.csv")
+    if args.study_speed:
+        from cassie_dash.dash.figures import plot_speed_study
+
+        speeds = list(args.study_speed)
+        rows, outcome, env = T.speed_study(run_p, stand_p, phases, speeds, cfg, trials=n, **common)
+        T.write_speed_study_csv(rows, out / "speed_study.csv")
+        plot_speed_study(rows, out / "speed_study.png", cfg.distance)
+        written = [out / "speed_study.csv", out / "speed_study.png"]
+        meta = {"trials_per_speed": n, "stop": cfg.stop}
+    else:
+        rows, outcome, env = T.stop_study(run_p, stand_p, phases, cfg, trials=n, **common)
+        T.write_study_csv(rows, out / "stop_study.csv")
+        written = [out / "stop_study.csv"]
+        meta = {"trials_per_strategy": n, "speed": cfg.speed}
     T.write_trials_csv(outcome, out / "trials.csv")
-    plot_speed_study(rows, out / "speed_study.png", cfg.distance)
+    written.append(out / "trials.csv")
+    if args.dr:
+        T.write_robots_csv(env, outcome, out / "robots.csv", robots=n)
+        written.append(out / "robots.csv")
     _table([{k: ("" if v is None else f"{v:.3f}" if isinstance(v, float) else v)
              for k, v in r.items()} for r in rows])  # fmt: skip
-    print(f"wrote {out / 'speed_study.csv'}, {out / 'speed_study.png'}, {out / 'trials.csv'}")
+    print("wrote " + ", ".join(str(p) for p in written))
     if args.json:
-        emit_json({"study": rows, "trials_per_speed": n, "stop": cfg.stop})
+        emit_json({"study": rows} | meta)
     return 0
 
 
@@ -339,15 +349,6 @@ def _check_video() -> None:
         ensure_ffmpeg()
     except RuntimeError as err:
         raise ValueError(str(err)) from err
-
-
-def _race_clock(outcome: Any, time: np.ndarray) -> np.ndarray:
-    """Trial 0's race clock at each record time: 0 before the start, frozen at the finish."""
-    t0 = float(outcome.times[0, EVENTS.index("accelerate")])
-    race = time - t0 if np.isfinite(t0) else np.zeros_like(time)
-    fin = float(outcome.finish_time[0])
-    race = np.clip(race, 0.0, fin if np.isfinite(fin) else None)
-    return race
 
 
 def _speed_figure(outcome: Any, dt: float, path: Path) -> None:
@@ -384,17 +385,3 @@ def _print_trials(outcome: Any, summary: dict) -> None:
         cruise, loss = summary["cruise_speed"], summary["start_loss_s"]
         line += f"  (cruising {cruise:.2f} m/s, the start cost {loss:.2f} s; splits.csv)"
     print(line)
-
-
-def _video(outcome: Any, env: Any, path: Path) -> Path:
-    from cassie_dash.dash.video import render_dash
-
-    rec = outcome.record
-    stage = [STAGES[s] if s < len(STAGES) else "done" for s in rec.stage[:, 0].tolist()]
-    frames = render_dash(
-        env.sim.model_of(0), rec.qpos.numpy().astype(np.float64),
-        _race_clock(outcome, rec.time.numpy()), rec.speed[:, 0].numpy(), stage, path,
-        env.policy_dt, progress=True,
-    )  # fmt: skip
-    print(f"video: {frames} frames")
-    return path

@@ -59,19 +59,19 @@ class DashConfig:
     accel_gait: str = "target"
     """Stage 2: gait inputs during the ramp: 'target' (the schedule at the target speed from the
     start signal on, as `eval run` ramps) or 'ramp' (the schedule at the ramped command).
-    Default 'target': 25 perturbed trials of the shipped policies (docs/RESULTS.md, session 9)
+    Default 'target': 25 perturbed trials of session 9's policies (docs/RESULTS.md, session 9)
     finish 0.08-0.10 s faster (median 22.04 vs 22.14 s at 5 m/s, 25.91 vs 25.99 s at 4) and
     succeed as often or more (25 vs 21 and 24 vs 23 of 25)."""
     decel_s: float = 4.0
     """Stage 4: duration of the linear ramp speed -> 0 after the finish line [s] (the race time
-    does not depend on it). Default 4.0 (was 2.0): with the shipped policies (docs/RESULTS.md,
-    session 21) randomized dashes succeed 21 / 25 at 4 m/s and 18 / 25 at 5 m/s (2 s: 17 and
+    does not depend on it). Default 4.0 (was 2.0): with session 21's policies (docs/RESULTS.md)
+    randomized dashes succeed 21 / 25 at 4 m/s and 18 / 25 at 5 m/s (2 s: 17 and
     17 / 25), the 5 m/s stop study 24 / 24 / 24 of 25 (2 s: 11 / 25 / 25; the 4 s failure
     falls decelerating), 4 m/s 25 / 25 / 25 with both."""
     settle_s: float = 5.0
     """Stage 4: stepping in place at 0 m/s after the ramp, before the stop signal [s] (the
-    standing policy catches the shipped gait more often once it has settled: 49 / 50 trials
-    at 4 and 5 m/s with 5 s, 41 / 50 with 3 s; docs/RESULTS.md)."""
+    standing policy catches the running gait more often once it has settled: 49 / 50 trials
+    at 4 and 5 m/s with 5 s, 41 / 50 with 3 s, session 12's policies; docs/RESULTS.md)."""
     neg_speed: float = -0.1
     """'apex-neg': speed command while waiting for the apex [m/s], in [-1, 0]. Default -0.1
     (was -0.2): with the session 27 pair (62500 + stand 12) the stop study's apex-neg succeeds

@@ -57,19 +57,31 @@ def place_at_start(env: Any, x0: float, source: torch.Tensor | None = None) -> N
     them); its heading noise is not: a start turned by yaw would lengthen the course to
     100 / cos(yaw) m and carry the robot out of its lane.
 
-    `source` (N,) optionally gives world i the start pose of world source[i] (paired trials)."""
+    `source` (N,) optionally gives world i the start pose and, randomized, the robot of world
+    source[i] (paired trials: the same start and robot meet every strategy or speed)."""
     env.reset()
     s = env.sim.read()
     n = env.num_envs
     qpos, qvel = s.qpos.clone(), torch.zeros_like(s.qvel)
     if source is not None:
         qpos = qpos[source]
+        if env.cfg.randomization.enabled:
+            pair_robots(env, source)
     qpos[:, 0], qpos[:, 1] = x0, 0.0
     qpos[:, 3:7] = torch.tensor([1.0, 0.0, 0.0, 0.0], dtype=qpos.dtype)  # heading 0 (+x)
     env.sim.reset(torch.arange(n), qpos, qvel, env.neutral.expand(n, 10))
     env.prev_base_vel = torch.zeros(n, 3)
     env._state = env._make_state(env.sim.read())
     env._obs = env._observe(env._state)
+
+
+def pair_robots(env: Any, source: torch.Tensor) -> None:
+    """Give world i the randomized robot of world source[i]: its model parameters (written to
+    the simulator) and encoder offsets. Sensor noise stays per world, drawn every step."""
+    params = {k: v[source.cpu()].clone() for k, v in env.params.items()}
+    env.sim.randomize(torch.arange(env.num_envs), params)
+    env.params = params
+    env.encoder_offset = env.encoder_offset[source.to(env.encoder_offset.device)].clone()
 
 
 class DashController:
@@ -353,6 +365,7 @@ class DashController:
             fall=self.fall.clone(),
             reason=self.reason.clone(),
             strategy=self.strategy.clone(),
+            speed=self.speed.clone(),
             distance=self.cfg.distance,
             record=rec,
         )

@@ -35,6 +35,7 @@ class DashOutcome:
     fall: torch.Tensor  # (N, 2) controller time [s] and pelvis x [m] of the fall, NaN if none
     reason: torch.Tensor  # (N,) failure reason code (REASONS), 0 on success
     strategy: torch.Tensor  # (N,) stop strategy code
+    speed: torch.Tensor  # (N,) target speed command [m/s]
     distance: float
     record: DashRecord | None = None
 
@@ -52,6 +53,7 @@ class DashOutcome:
                 "time_s": float(self.finish_time[i]),
                 "avg_speed": float(self.avg_speed[i]),
                 "success": bool(self.success[i]),
+                "speed": float(self.speed[i]),
                 "stop": STOP_STRATEGIES[int(self.strategy[i])],
             }
             row |= {f"t_{e}": float(self.times[i, j]) for j, e in enumerate(EVENTS)}

@@ -168,7 +168,7 @@ def _csv_text(rows: list[dict[str, Any]]) -> str:
 
 
 def write_trials_csv(out: DashOutcome, path: str | Path) -> None:
-    """trials.csv: trial, time_s, avg_speed, cruise_speed, start_loss_s, success, stop,
+    """trials.csv: trial, time_s, avg_speed, cruise_speed, start_loss_s, success, speed, stop,
     t_<event> ..., fell_stage, t_fall, x_fall (controller time and pelvis x of a fall),
     fail_reason; and beside it splits.csv: trial and the race time at every 10 m mark (`<m>m`,
     the last the finish; empty where not reached)."""
@@ -188,10 +188,11 @@ def write_trials_csv(out: DashOutcome, path: str | Path) -> None:
     atomic_write_text(path, _csv_text(rows))
 
 
-def robot_rows(env: Any, out: DashOutcome) -> list[dict[str, Any]]:
+def robot_rows(env: Any, out: DashOutcome, robots: int | None = None) -> list[dict[str, Any]]:
     """One row per trial: the robot its world drew (multipliers of the nominal model; means over
     joints / motors / springs; `mass`: whole-robot mass) beside its result, so a randomized
-    batch shows which robots fall or run slow."""
+    batch shows which robots fall or run slow. `robots`: a paired study's trials per group
+    (world i drives robot i % robots, the `robot` column); None: every world its own."""
     p = {k: v.detach().cpu() for k, v in env.params.items()}
     nominal = torch.as_tensor(env.sim.model.body_mass, dtype=torch.float32)
     mass = (p["mass_scale"] * nominal).sum(-1) / nominal.sum()
@@ -208,7 +209,8 @@ def robot_rows(env: Any, out: DashOutcome) -> list[dict[str, Any]]:
     sp = splits_of(out)
     rows = []
     for i, trial in enumerate(out.rows()):
-        row: dict[str, Any] = {"trial": i, "success": trial["success"]}
+        row: dict[str, Any] = {"trial": i, "robot": i % robots if robots else i}
+        row |= {k: trial[k] for k in ("speed", "stop", "success")}
         row |= {k: float(v[i]) for k, v in cols.items()}
         row["time_s"] = trial["time_s"]
         row["cruise_speed"] = float(sp.cruise_speed[i]) if sp else float("nan")
@@ -217,10 +219,12 @@ def robot_rows(env: Any, out: DashOutcome) -> list[dict[str, Any]]:
     return rows
 
 
-def write_robots_csv(env: Any, out: DashOutcome, path: str | Path) -> None:
-    """robots.csv (randomized trials): trial, success, the robot's multipliers, time_s,
-    cruise_speed, fell_stage (`robot_rows`)."""
-    atomic_write_text(path, _csv_text(robot_rows(env, out)))
+def write_robots_csv(
+    env: Any, out: DashOutcome, path: str | Path, robots: int | None = None
+) -> None:
+    """robots.csv (randomized trials): trial, robot, speed, stop, success, the robot's
+    multipliers, time_s, cruise_speed, fell_stage (`robot_rows`)."""
+    atomic_write_text(path, _csv_text(robot_rows(env, out, robots)))
 
 
 def _insert_after(row: dict[str, Any], key: str, extra: dict[str, Any]) -> dict[str, Any]:
@@ -257,11 +261,12 @@ def stop_study(
     seed: int = 0,
     nthread: int = 2,
     progress: bool = False,
-) -> tuple[list[dict[str, Any]], DashOutcome]:
-    """`trials` dashes per stop strategy, all strategies in one batch. Paired: trial i of every
-    strategy starts from the same pose, so without `dr` the strategies differ only at the stop."""
+) -> tuple[list[dict[str, Any]], DashOutcome, Any]:
+    """`trials` dashes per stop strategy, all strategies in one batch; rows, outcome and env.
+    Paired: trial i of every strategy starts from the same pose on the same robot (with `dr`:
+    the same draw; sensor noise differs), so the strategies differ only at the stop."""
     names = [s for s in STOP_STRATEGIES for _ in range(trials)]
-    out, _ = run_trials(
+    out, env = run_trials(
         run_policy, stand_policy, phases, cfg, trials=len(names), dr=dr, seed=seed,
         nthread=nthread, strategies=names, place_start=_paired_start(trials, len(STOP_STRATEGIES)),
         progress=progress,
@@ -285,7 +290,7 @@ def stop_study(
                 "failed_after_finish": int(stop_fail.sum()),
             }
         )
-    return rows, out
+    return rows, out, env
 
 
 def write_study_csv(rows: list[dict[str, Any]], path: str | Path) -> None:
@@ -296,7 +301,7 @@ def write_study_csv(rows: list[dict[str, Any]], path: str | Path) -> None:
 
 def _paired_start(trials: int, groups: int) -> Callable[[Any, float], None]:
     """Start placement for `groups` x `trials` worlds: world k starts from trial k % trials's
-    pose, so every group sees the same starts (without `dr` they differ only by the group)."""
+    pose on its robot (`place_at_start`), so every group sees the same starts and robots."""
     source = torch.arange(groups * trials) % trials
     return lambda env, x0: place_at_start(env, x0, source)
 
@@ -312,14 +317,15 @@ def speed_study(
     seed: int = 0,
     nthread: int = 2,
     progress: bool = False,
-) -> tuple[list[dict[str, Any]], DashOutcome]:
-    """`trials` dashes per target speed, all speeds in one batch, paired starts as in
-    `stop_study`. Per speed: successes, mean race time of the successful trials, and over the
-    trials that reached the line the race time, cruising speed and the start's cost."""
+) -> tuple[list[dict[str, Any]], DashOutcome, Any]:
+    """`trials` dashes per target speed, all speeds in one batch, paired starts and robots as in
+    `stop_study`; rows, outcome and env. Per speed: successes, mean race time of the successful
+    trials, and over the trials that reached the line the race time, cruising speed and the
+    start's cost."""
     if not speeds:
         raise ValueError("speeds: give at least one target speed")
     per_world = [float(v) for v in speeds for _ in range(trials)]
-    out, _ = run_trials(
+    out, env = run_trials(
         run_policy, stand_policy, phases, cfg, trials=len(per_world), dr=dr, seed=seed,
         nthread=nthread, place_start=_paired_start(trials, len(speeds)), progress=progress,
         speeds=per_world,
@@ -342,7 +348,7 @@ def speed_study(
                 "start_loss_s": _mean(sp.start_loss[reached]) if sp else None,
             }
         )
-    return rows, out
+    return rows, out, env
 
 
 def write_speed_study_csv(rows: list[dict[str, Any]], path: str | Path) -> None:

@@ -11,10 +11,12 @@ from __future__ import annotations
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from cassie_dash.checks import check_ranges
+from cassie_dash.dash.config import EVENTS, STAGES
 from cassie_dash.io import atomic_write
 
 
@@ -138,3 +140,23 @@ def render_dash(
 
     atomic_write(path, write)
     return len(frames)
+
+
+def race_clock(outcome: Any, time: np.ndarray) -> np.ndarray:
+    """Trial 0's race clock at each record time: 0 before the start, frozen at the finish."""
+    t0 = float(outcome.times[0, EVENTS.index("accelerate")])
+    race = time - t0 if np.isfinite(t0) else np.zeros_like(time)
+    fin = float(outcome.finish_time[0])
+    return np.clip(race, 0.0, fin if np.isfinite(fin) else None)
+
+
+def render_outcome(outcome: Any, env: Any, path: Path, progress: bool = True) -> int:
+    """Render a dash's recorded world 0 (`record_world=0`) on its own (randomized) model to
+    `path`; returns the number of frames."""
+    rec = outcome.record
+    stage = [STAGES[s] if s < len(STAGES) else "done" for s in rec.stage[:, 0].tolist()]
+    return render_dash(
+        env.sim.model_of(0), rec.qpos.numpy().astype(np.float64),
+        race_clock(outcome, rec.time.numpy()), rec.speed[:, 0].numpy(), stage, path,
+        env.policy_dt, progress=progress,
+    )  # fmt: skip

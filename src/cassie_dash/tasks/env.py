@@ -299,8 +299,9 @@ class CassieEnv:
         new = sample_params(rc, n, self._nbody, self._nv, self.gen)
         cpu_ids = ids.cpu()
         for k, v in new.items():
-            if k in self.params:  # optional knobs (e.g. delay) are not in the critic summary
-                self.params[k][cpu_ids] = v
+            if k not in self.params:  # an optional knob (delay): first drawn here
+                self.params[k] = torch.zeros((self.num_envs, *v.shape[1:]), dtype=v.dtype)
+            self.params[k][cpu_ids] = v
         self.sim.randomize(ids, new)
         self._reset_task(ids)  # commands first: a start state may depend on them
         qpos, qvel = self._start_state(ids)
