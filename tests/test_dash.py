@@ -306,6 +306,42 @@ def test_wilson_interval() -> None:
     assert wilson(25, 25)[1] == 1.0
 
 
+@pytest.mark.parametrize(("b", "c"), [(0, 0), (0, 5), (3, 3), (1, 7), (9, 2), (0, 12)])
+def test_mcnemar_p_against_enumeration(b: int, c: int) -> None:
+    """Oracle: over all 2^n equally likely splits of the n = b + c discordant pairs, the share
+    at least as lopsided as the observed one (two-sided, capped at 1)."""
+    from itertools import product
+
+    from cassie_dash.dash.trials import mcnemar_p
+
+    n, k = b + c, min(b, c)
+    extreme = sum(1 for s in product((0, 1), repeat=n) if min(sum(s), n - sum(s)) <= k)
+    assert mcnemar_p(b, c) == pytest.approx(min(1.0, extreme / 2**n) if n else 1.0)
+
+
+def test_stop_pairs_counts_each_trial_once() -> None:
+    """Trial i of every strategy is one pair: both / only a / only b / neither add up."""
+    from cassie_dash.dash.outcome import DashOutcome
+    from cassie_dash.dash.trials import stop_pairs
+
+    ok = torch.tensor([[1, 1, 0, 0, 1], [1, 0, 1, 0, 1], [0, 0, 0, 0, 1]], dtype=torch.bool)
+    n = ok.numel()
+    nan = torch.full((n,), float("nan"))
+    out = DashOutcome(
+        success=ok.flatten(), finish_time=nan, times=nan[:, None], fell_stage=-torch.ones(n),
+        fall=nan[:, None].expand(n, 2), reason=torch.zeros(n), speed=torch.ones(n),
+        strategy=torch.arange(3).repeat_interleave(5), distance=100.0,
+    )  # fmt: skip
+    rows = {(r["a"], r["b"]): r for r in stop_pairs(out, 5)}
+    r = rows[("immediate", "apex")]
+    assert (r["both"], r["a_only"], r["b_only"], r["neither"]) == (2, 1, 1, 1)
+    r = rows[("apex", "apex-neg")]
+    assert (r["both"], r["a_only"], r["b_only"], r["neither"]) == (1, 2, 0, 2)
+    assert all(r["both"] + r["a_only"] + r["b_only"] + r["neither"] == 5 for r in rows.values())
+    with pytest.raises(ValueError, match="stop_study batch"):
+        stop_pairs(out, 3)
+
+
 def synthetic_gait(offsets, steps=600, noise=0.0, seed=0, step_hz=1.25):
     """Left stance on [0, 0.6) (ratio 0.4), right half a cycle later; GRF = 400 sin bump over
     stance (crossings at 0.05 left-loading, 0.55 right-loading); swing height a sin bump with
@@ -530,7 +566,9 @@ def test_speed_study_rows_on_a_scripted_dash(monkeypatch, tmp_path) -> None:
 
     monkeypatch.setattr(T, "make_dash_env", lambda n, **kw: FakeEnv(n))
     monkeypatch.setattr(T, "place_at_start", lambda env, x0, source=None: env.place(x0))
-    rows, out, _ = T.speed_study(FakePolicy(1.0), FakePolicy(0.0), PHASES, [1.0, 2.0], CFG, trials=3)
+    rows, out, _ = T.speed_study(
+        FakePolicy(1.0), FakePolicy(0.0), PHASES, [1.0, 2.0], CFG, trials=3
+    )
     assert [(r["speed"], r["trials"], r["success"]) for r in rows] == [(1.0, 3, 3), (2.0, 3, 3)]
     assert int(out.success.numel()) == 6
     for r in rows:

@@ -118,6 +118,9 @@ def test_stop_study_command(policies, tmp_path, capsys) -> None:
     for r in res["study"]:
         assert 0.0 <= r["ci_low"] <= r["rate"] <= r["ci_high"] <= 1.0
     assert len(list(csv.DictReader((out / "stop_study.csv").open()))) == 3
+    pairs = list(csv.DictReader((out / "stop_pairs.csv").open()))
+    assert [(r["a"], r["b"]) for r in pairs] == [(p["a"], p["b"]) for p in res["pairs"]]
+    assert len(pairs) == 3 and all(0.0 <= float(r["p_mcnemar"]) <= 1.0 for r in pairs)
 
 
 def test_speed_study_command_pairs_randomized_robots(policies, tmp_path, capsys) -> None:

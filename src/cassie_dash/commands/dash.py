@@ -302,8 +302,9 @@ def _dash(args: DashArgs) -> int:
 def _study(
     args: DashArgs, cfg: DashConfig, run_p: Any, stand_p: Any, phases: Any, n: int, common: dict
 ) -> int:
-    """--study-speed or --study-stop: the study's table and CSV, trials.csv (and with --dr
-    robots.csv: the studies pair robots, trial i of every group drives robot i)."""
+    """--study-speed or --study-stop: the study's table and CSV (the stop study also its paired
+    comparison, stop_pairs.csv), trials.csv and with --dr robots.csv (the studies pair robots:
+    trial i of every group drives robot i)."""
     from cassie_dash.dash import trials as T
 
     out = Path(args.out)
@@ -318,9 +319,13 @@ def _study(
         meta = {"trials_per_speed": n, "stop": cfg.stop}
     else:
         rows, outcome, env = T.stop_study(run_p, stand_p, phases, cfg, trials=n, **common)
+        pairs = T.stop_pairs(outcome, n)
         T.write_study_csv(rows, out / "stop_study.csv")
-        written = [out / "stop_study.csv"]
-        meta = {"trials_per_strategy": n, "speed": cfg.speed}
+        T.write_study_csv(pairs, out / "stop_pairs.csv")
+        _table([{k: (f"{v:.3g}" if isinstance(v, float) else v) for k, v in r.items()}
+                for r in pairs])  # fmt: skip
+        written = [out / "stop_study.csv", out / "stop_pairs.csv"]
+        meta = {"trials_per_strategy": n, "speed": cfg.speed, "pairs": pairs}
     T.write_trials_csv(outcome, out / "trials.csv")
     written.append(out / "trials.csv")
     if args.dr:

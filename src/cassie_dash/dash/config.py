@@ -30,12 +30,12 @@ class DashConfig:
     speed: float = 4.0
     """Target speed command [m/s], in (0, 5] (the running policy's training range)."""
     stop: str = "apex"
-    """Stop strategy: 'immediate', 'apex' or 'apex-neg'. Default 'apex': in the stop studies of
-    the shipped policies (docs/RESULTS.md, session 20) 25/25 at 4 m/s and 24/25 at 5 m/s
-    ('apex-neg', the paper's best, 25/25 and 25/25; 'immediate' 25/25 and 19/25); with
-    session 19's policies apex was 25/25 at both and apex-neg dropped to 17/25 and 9/25 before
-    the standing fine-tune. Re-run `--study-stop` whenever a policy changes: the ranking has
-    changed with the policies before."""
+    """Stop strategy: 'immediate', 'apex' or 'apex-neg'. Default 'apex': with the session 27
+    pair (62500 + stand 12, docs/RESULTS.md) 25/25 at 4 and at 5 m/s ('immediate' 25/25 and
+    25/25, 'apex-neg', the paper's best, 22/25 and 25/25), and on 100 randomized robots
+    (session 35) the most reliable at 5 m/s: 92/100 against 85 ('immediate') and 78
+    ('apex-neg'); at 4 m/s 92, 94 and 89. Re-run `--study-stop` whenever a policy changes: the
+    ranking has changed with the policies before."""
     schedule: str = "hand"
     """Gait schedule: 'hand', 'optimized' (cubic fit), 'table' (per-speed top-5 means) or a
     schedule JSON file."""

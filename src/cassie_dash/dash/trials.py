@@ -251,6 +251,42 @@ def wilson(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
     return (max(0.0, mid - half), min(1.0, mid + half))
 
 
+def mcnemar_p(b: int, c: int) -> float:
+    """Exact two-sided McNemar p-value of b vs c discordant pairs (binomial, p = 1/2)."""
+    n = b + c
+    if n == 0:
+        return 1.0
+    tail = sum(math.comb(n, k) for k in range(min(b, c) + 1)) / 2.0**n
+    return min(1.0, 2.0 * tail)
+
+
+def stop_pairs(out: DashOutcome, trials: int) -> list[dict[str, Any]]:
+    """Paired comparison of the stop strategies (a `stop_study` batch): per pair of strategies,
+    the trials (one start, one robot) that both, only a, only b or neither finished standing,
+    and McNemar's exact p of a's against b's successes."""
+    groups = torch.arange(len(STOP_STRATEGIES)).repeat_interleave(trials)
+    if not torch.equal(out.strategy.cpu(), groups):
+        raise ValueError(f"stop_pairs: not a stop_study batch of {trials} trials per strategy")
+    ok = out.success.view(len(STOP_STRATEGIES), trials)
+    rows = []
+    for i, a in enumerate(STOP_STRATEGIES):
+        for j in range(i + 1, len(STOP_STRATEGIES)):
+            sa, sb = ok[i], ok[j]
+            a_only, b_only = int((sa & ~sb).sum()), int((sb & ~sa).sum())
+            rows.append(
+                {
+                    "a": a,
+                    "b": STOP_STRATEGIES[j],
+                    "both": int((sa & sb).sum()),
+                    "a_only": a_only,
+                    "b_only": b_only,
+                    "neither": int((~sa & ~sb).sum()),
+                    "p_mcnemar": mcnemar_p(a_only, b_only),
+                }
+            )
+    return rows
+
+
 def stop_study(
     run_policy: Any,
     stand_policy: Any,
@@ -295,7 +331,7 @@ def stop_study(
 
 def write_study_csv(rows: list[dict[str, Any]], path: str | Path) -> None:
     """stop_study.csv: stop, trials, finished, success, rate, ci_low, ci_high and
-    failed_after_finish (reached the line, then failed)."""
+    failed_after_finish (reached the line, then failed); or stop_pairs.csv (`stop_pairs`)."""
     atomic_write_text(path, _csv_text(rows))
 
 
