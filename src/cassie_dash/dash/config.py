@@ -32,10 +32,10 @@ class DashConfig:
     stop: str = "apex"
     """Stop strategy: 'immediate', 'apex' or 'apex-neg'. Default 'apex': with the session 27
     pair (62500 + stand 12, docs/RESULTS.md) 25/25 at 4 and at 5 m/s ('immediate' 25/25 and
-    25/25, 'apex-neg', the paper's best, 22/25 and 25/25), and on 100 randomized robots
-    (session 35) the most reliable at 5 m/s: 92/100 against 85 ('immediate') and 78
-    ('apex-neg'); at 4 m/s 92, 94 and 89. Re-run `--study-stop` whenever a policy changes: the
-    ranking has changed with the policies before."""
+    25/25, 'apex-neg', the paper's best, 22/25 and 25/25); on 100 randomized robots at 5 m/s
+    (session 35, paired) 89/100 against 85 and 83, no pair different beyond chance (McNemar p
+    >= 0.33). Re-run `--study-stop` whenever a policy changes: the ranking has changed with the
+    policies before."""
     schedule: str = "hand"
     """Gait schedule: 'hand', 'optimized' (cubic fit), 'table' (per-speed top-5 means) or a
     schedule JSON file."""

@@ -79,7 +79,7 @@ def pair_robots(env: Any, source: torch.Tensor) -> None:
     """Give world i the randomized robot of world source[i]: its model parameters (written to
     the simulator) and encoder offsets. Sensor noise stays per world, drawn every step."""
     params = {k: v[source.cpu()].clone() for k, v in env.params.items()}
-    env.sim.randomize(torch.arange(env.num_envs), params)
+    env.sim.randomize(torch.arange(env.num_envs, device=env.device), params)
     env.params = params
     env.encoder_offset = env.encoder_offset[source.to(env.encoder_offset.device)].clone()
 
