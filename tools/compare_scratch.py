@@ -1,0 +1,41 @@
+"""From-scratch learning curves side by side at matched sample counts.
+
+Usage: python tools/compare_scratch.py [NAME=METRICS.csv ...] (default: run 2's start, the
+campaign curve, against session 35's default-flag runs at 256 and 128 worlds). Prints, per
+sample mark, each run's mean episode length, speed error, forward speed and curriculum top
+speed (means of the rows within +-0.2M samples of the mark; '-' where a run has none).
+"""
+
+import csv
+import sys
+
+DEFAULT = {
+    "run2": "policies/campaign/metrics.csv",
+    "s35w256": "policies/campaign/scratch/w256_metrics.csv",
+    "s35w128": "policies/campaign/scratch/w128_metrics.csv",
+}
+KEYS = ("mean_episode_length", "speed_error", "forward_speed", "speed_max")
+MARKS = (0.5e6, 1e6, 2e6, 3e6, 3.5e6, 4e6, 4.5e6, 5e6, 5.5e6, 6e6)
+
+
+def load(path: str) -> list[dict[str, float]]:
+    with open(path) as f:
+        return [{k: float(v) for k, v in r.items() if v} for r in csv.DictReader(f)]
+
+
+def at(rows: list[dict[str, float]], s: float, key: str, w: float = 2e5) -> str:
+    sel = [r[key] for r in rows if abs(r["samples"] - s) <= w and key in r]
+    return f"{sum(sel) / len(sel):.3f}" if sel else "-"
+
+
+def main(paths: dict[str, str]) -> None:
+    runs = {name: load(p) for name, p in paths.items()}
+    print("samples | " + " | ".join(f"{k} ({'/'.join(runs)})" for k in KEYS))
+    for s in MARKS:
+        cells = ("/".join(at(r, s, k) for r in runs.values()) for k in KEYS)
+        print(f"{s / 1e6:.1f}M | " + " | ".join(cells))
+
+
+if __name__ == "__main__":
+    args = sys.argv[1:]
+    main(dict(a.split("=", 1) for a in args) if args else DEFAULT)
