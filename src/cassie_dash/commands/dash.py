@@ -322,8 +322,6 @@ def _study(
         pairs = T.stop_pairs(outcome, n)
         T.write_study_csv(rows, out / "stop_study.csv")
         T.write_study_csv(pairs, out / "stop_pairs.csv")
-        _table([{k: (f"{v:.3g}" if isinstance(v, float) else v) for k, v in r.items()}
-                for r in pairs])  # fmt: skip
         written = [out / "stop_study.csv", out / "stop_pairs.csv"]
         meta = {"trials_per_strategy": n, "speed": cfg.speed, "pairs": pairs}
     T.write_trials_csv(outcome, out / "trials.csv")
@@ -331,8 +329,9 @@ def _study(
     if args.dr:
         T.write_robots_csv(env, outcome, out / "robots.csv", robots=n)
         written.append(out / "robots.csv")
-    _table([{k: ("" if v is None else f"{v:.3f}" if isinstance(v, float) else v)
-             for k, v in r.items()} for r in rows])  # fmt: skip
+    for table, fmt in ((rows, ".3f"), (meta.get("pairs", []), ".3g")):
+        _table([{k: ("" if v is None else format(v, fmt) if isinstance(v, float) else v)
+                 for k, v in r.items()} for r in table])  # fmt: skip
     print("wrote " + ", ".join(str(p) for p in written))
     if args.json:
         emit_json({"study": rows} | meta)
