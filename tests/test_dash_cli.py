@@ -261,3 +261,48 @@ def test_video_overlay_and_missing_ffmpeg(monkeypatch) -> None:
     monkeypatch.setattr(builtins, "__import__", no_imageio)
     with pytest.raises(RuntimeError, match="--video needs ffmpeg"):
         video.ensure_ffmpeg()
+
+
+def _egl_renders() -> bool:
+    """Whether this machine can open a headless EGL context (the product's --video path)."""
+    import os
+    import subprocess
+    import sys
+
+    probe = (
+        "import mujoco; m = mujoco.MjModel.from_xml_string('<mujoco/>'); mujoco.Renderer(m, 16, 16)"
+    )
+    env = os.environ | {"MUJOCO_GL": "egl"}
+    return (
+        subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True).returncode == 0
+    )
+
+
+def test_dash_video_renders_every_recorded_frame(policies, tmp_path) -> None:
+    """`dash --video` end to end in a child process (MUJOCO_GL must be set before MuJoCo loads):
+    the MP4 decodes to the number of frames the command reports, at 640x480, showing a scene."""
+    import os
+    import subprocess
+    import sys
+
+    imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg")
+    if not _egl_renders():
+        pytest.skip("no headless EGL context on this machine")
+    out = tmp_path / "video"
+    argv = ["dash", "--run-policy", policies["run"], "--stand-policy", policies["stand"]]
+    code = "import sys; from cassie_dash.cli import main; sys.exit(main(sys.argv[1:]))"
+    proc = subprocess.run(
+        [sys.executable, "-c", code, *argv, *SHORT, "--video", "--out", str(out)],
+        env=os.environ | {"MUJOCO_GL": "egl"}, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    said = [ln for ln in proc.stdout.splitlines() if ln.startswith("video: ")]
+    frames = int(said[0].split()[1])
+    # Decoded with imageio-ffmpeg: mediapy 1.2.7's reader passes -vsync, which ffmpeg 9 dropped.
+    reader = imageio_ffmpeg.read_frames(str(out / "dash.mp4"))
+    meta = next(reader)
+    video = np.stack([np.frombuffer(f, np.uint8).reshape(480, 640, 3) for f in reader])
+    assert meta["size"] == (640, 480) and meta["fps"] == pytest.approx(20.0)
+    assert frames >= 2 and len(video) == frames
+    assert video.std() > 10  # a lit scene, not a blank frame
+    assert not np.array_equal(video[0], video[-1])  # the robot and the clock move
