@@ -15,7 +15,7 @@ DEFAULT = {
     "s35w128": "policies/campaign/scratch/w128_metrics.csv",
 }
 KEYS = ("mean_episode_length", "speed_error", "forward_speed", "speed_max")
-MARKS = (0.5e6, 1e6, 2e6, 3e6, 3.5e6, 4e6, 4.5e6, 5e6, 5.5e6, 6e6)
+MARKS = (0.5e6, 1e6, 2e6, 3e6, 3.5e6, 4e6, 4.5e6, 5e6, 5.5e6, 6e6, 7e6, 8e6, 10e6, 12e6, 14e6)
 
 
 def load(path: str) -> list[dict[str, float]]:
