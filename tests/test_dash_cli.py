@@ -306,3 +306,20 @@ def test_dash_video_renders_every_recorded_frame(policies, tmp_path) -> None:
     assert frames >= 2 and len(video) == frames
     assert video.std() > 10  # a lit scene, not a blank frame
     assert not np.array_equal(video[0], video[-1])  # the robot and the clock move
+
+
+def test_stop_study_env_overrides_reach_the_env() -> None:
+    """A study's `env_overrides` configure its env: randomized robots with the sensor noise off."""
+    from cassie_dash.dash.trials import stop_study
+    from cassie_dash.tasks.env import NoiseConfig
+
+    cfg = DashConfig(distance=1.0, stand_s=0.1, accel_s=0.1, max_race_s=0.1, decel_s=0.1)
+    ph = GaitPhases(start_phase=0.05, apex_phase=(0.8, 0.8))
+    noise_off = {"noise": NoiseConfig(enabled=False)}
+    rows, _, env = stop_study(
+        ZeroPolicy(), ZeroPolicy(), ph, cfg, trials=1, dr=True, nthread=1, env_overrides=noise_off
+    )
+    assert env.cfg.randomization.enabled and not env.cfg.noise.enabled
+    assert [r["trials"] for r in rows] == [1, 1, 1]
+    _, _, noisy = stop_study(ZeroPolicy(), ZeroPolicy(), ph, cfg, trials=1, dr=True, nthread=1)
+    assert noisy.cfg.noise.enabled

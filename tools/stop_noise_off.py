@@ -17,12 +17,13 @@ from cassie_dash.tasks.env import NoiseConfig
 
 
 def main(trials: int = 50, speed: float = 5.0, out: str = "runs/stop_noise_off") -> None:
-    base = T.make_dash_env
-    T.make_dash_env = lambda n, **kw: base(n, noise=NoiseConfig(enabled=False), **kw)
     run, stand = T.load_policies("policies/run", "policies/stand")
     phases = T.phases_for("policies/run")
     cfg = DashConfig(speed=speed)
-    rows, outcome, env = T.stop_study(run, stand, phases, cfg, trials=trials, dr=True)
+    rows, outcome, env = T.stop_study(
+        run, stand, phases, cfg, trials=trials, dr=True,
+        env_overrides={"noise": NoiseConfig(enabled=False)},
+    )  # fmt: skip
     T.write_trials_csv(outcome, Path(out) / "trials.csv")
     T.write_robots_csv(env, outcome, Path(out) / "robots.csv", robots=trials)
     for r in [*rows, *T.stop_pairs(outcome, trials)]:

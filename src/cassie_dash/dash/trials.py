@@ -109,13 +109,15 @@ def run_trials(
     place_start: Callable[[Any, float], None] = place_at_start,
     progress: bool = False,
     speeds: Sequence[float] | None = None,
+    env_overrides: dict[str, Any] | None = None,
 ) -> tuple[DashOutcome, Any]:
     """Run `trials` dashes as batched worlds; returns the outcome and the env (for rendering).
-    `strategies` / `speeds`: per-world stop strategy / target speed (default: the config's)."""
+    `strategies` / `speeds`: per-world stop strategy / target speed (default: the config's);
+    `env_overrides`: RunTaskConfig fields for `make_dash_env` (e.g. the sensor noise off)."""
     if not 1 <= trials <= 10_000:
         raise ValueError(f"trials={trials}: allowed range [1, 10000]")
     cfg = cfg or DashConfig()
-    env = make_dash_env(trials, dr=dr, seed=seed, nthread=nthread)
+    env = make_dash_env(trials, dr=dr, seed=seed, nthread=nthread, **(env_overrides or {}))
     ctrl = DashController(
         env, run_policy, stand_policy, phases, cfg, strategies=strategies,
         place_start=place_start, record_world=record_world, speeds=speeds,
@@ -297,6 +299,7 @@ def stop_study(
     seed: int = 0,
     nthread: int = 2,
     progress: bool = False,
+    env_overrides: dict[str, Any] | None = None,
 ) -> tuple[list[dict[str, Any]], DashOutcome, Any]:
     """`trials` dashes per stop strategy, all strategies in one batch; rows, outcome and env.
     Paired: trial i of every strategy starts from the same pose on the same robot (with `dr`:
@@ -305,7 +308,7 @@ def stop_study(
     out, env = run_trials(
         run_policy, stand_policy, phases, cfg, trials=len(names), dr=dr, seed=seed,
         nthread=nthread, strategies=names, place_start=_paired_start(trials, len(STOP_STRATEGIES)),
-        progress=progress,
+        progress=progress, env_overrides=env_overrides,
     )  # fmt: skip
     rows = []
     for code, name in enumerate(STOP_STRATEGIES):
@@ -353,6 +356,7 @@ def speed_study(
     seed: int = 0,
     nthread: int = 2,
     progress: bool = False,
+    env_overrides: dict[str, Any] | None = None,
 ) -> tuple[list[dict[str, Any]], DashOutcome, Any]:
     """`trials` dashes per target speed, all speeds in one batch, paired starts and robots as in
     `stop_study`; rows, outcome and env. Per speed: successes, mean race time of the successful
@@ -364,7 +368,7 @@ def speed_study(
     out, env = run_trials(
         run_policy, stand_policy, phases, cfg, trials=len(per_world), dr=dr, seed=seed,
         nthread=nthread, place_start=_paired_start(trials, len(speeds)), progress=progress,
-        speeds=per_world,
+        speeds=per_world, env_overrides=env_overrides,
     )  # fmt: skip
     sp = splits_of(out)
     target = torch.tensor(per_world)
