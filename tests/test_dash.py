@@ -1,13 +1,11 @@
-"""The dash layer: the five-stage state machine on a scripted environment with scripted policies,
-stop strategies, falls, LSTM-reset masks, bad input, phase estimation on synthetic traces."""
+"""The dash's five-stage state machine on a scripted environment with scripted policies:
+every stage, every stop strategy, falls, stillness, LSTM-reset masks, time-outs, bad input."""
 
 from __future__ import annotations
 
 import math
-from dataclasses import fields, replace
-from types import SimpleNamespace
+from dataclasses import replace
 
-import numpy as np
 import pytest
 import torch
 
@@ -19,101 +17,11 @@ from cassie_dash.dash.controller import (
     DashConfig,
     DashController,
 )
-from cassie_dash.dash.phases import GaitPhases, circular_median, estimate_phases, phase_lock
-from cassie_dash.dash.splits import crossing_times, split_marks
-from cassie_dash.dash.trials import splits_of, summarize, wilson
+from cassie_dash.dash.trials import summarize
 from cassie_dash.gait.schedule import HandTuned
 from cassie_dash.model.geometry import FOOT_REACH
 
-DT = 0.025
-CFG = DashConfig(
-    speed=2.0, distance=1.0, stand_s=0.25, accel_s=0.25, decel_s=0.25, settle_s=0.1,
-    neg_min_s=0.2, hold_s=0.25, max_race_s=5.0,
-)  # fmt: skip
-PHASES = GaitPhases(start_phase=0.3, apex_phase=(0.8, 0.8))
-
-
-class FakeEnv:
-    """Scripted stand-in for RunTask: the pelvis moves at the speed command while the running
-    policy acts (action 1), stands still with both feet loaded under the standing policy
-    (action 0); the clock advances by freq * dt; `fall_at` world -> step makes it terminate."""
-
-    def __init__(self, n: int, fall_at: dict[int, int] | None = None):
-        self.num_envs, self.policy_dt = n, DT
-        self.phase = torch.zeros(n)
-        self.speed_cmd, self.freq, self.ratio = torch.zeros(n), torch.ones(n), torch.zeros(n)
-        self.fall_at = fall_at or {}
-        self.k = 0
-        self.auto_reset = True
-        self._state = SimpleNamespace(
-            base_pos=torch.zeros(n, 3),
-            base_vel_h=torch.zeros(n, 3),
-            foot_pos=torch.zeros(n, 2, 3),
-            foot_force=torch.zeros(n, 2, 3),
-        )
-        self.log: list[dict[str, torch.Tensor]] = []
-
-    def place(self, x0: float) -> None:
-        self._state.base_pos[:, 0] = x0
-        self._state.base_pos[:, 2] = 1.0
-        self._state.foot_pos[:, :, 0] = x0
-
-    def set_commands(self, speed, ratio, freq) -> None:
-        self.speed_cmd, self.freq, self.ratio = speed.clone(), freq.clone(), ratio.clone()
-
-    def get_observations(self) -> dict[str, torch.Tensor]:
-        return {"policy": torch.zeros(self.num_envs, 40)}
-
-    def step(self, action: torch.Tensor):
-        run = action[:, 0] > 0.5
-        self.log.append(
-            {
-                "phase": self.phase.clone(),
-                "cmd": self.speed_cmd.clone(),
-                "freq": self.freq,
-                "ratio": self.ratio,
-                "run": run,
-            }
-        )
-        v = torch.where(run, self.speed_cmd, torch.zeros_like(self.speed_cmd))
-        st = self._state
-        st.base_pos[:, 0] += v * DT
-        st.base_vel_h[:, 0] = v
-        st.foot_pos[:, :, 0] = st.base_pos[:, 0:1]
-        st.foot_force[:, :, 2] = torch.where(run, 0.0, 150.0)[:, None]
-        self.phase = torch.remainder(self.phase + self.freq * DT, 1.0)
-        term = torch.tensor([self.k >= self.fall_at.get(i, 10**9) for i in range(self.num_envs)])
-        self.k += 1
-        return None, torch.zeros(self.num_envs), term, {"terminated": term}
-
-
-class FakePolicy:
-    """Constant action `value`; records reset masks and observation widths."""
-
-    def __init__(self, value: float):
-        self.value = value
-        self.resets: list[torch.Tensor | None] = []
-        self.obs_dims: set[int] = set()
-
-    def reset(self, mask: torch.Tensor | None = None) -> None:
-        self.resets.append(None if mask is None else mask.clone())
-
-    def act(self, obs: torch.Tensor) -> torch.Tensor:
-        self.obs_dims.add(int(obs.shape[1]))
-        return torch.full((obs.shape[0], 10), self.value)
-
-
-def run_fake(strategies, cfg=CFG, fall_at=None, run_value=1.0, phases=PHASES):
-    env = FakeEnv(len(strategies), fall_at)
-    run, stand = FakePolicy(run_value), FakePolicy(0.0)
-    ctrl = DashController(
-        env, run, stand, phases, cfg, strategies=strategies, place_start=lambda e, x: e.place(x)
-    )
-    return ctrl.run(), env, run, stand
-
-
-def ev(out, name: str) -> torch.Tensor:
-    return out.times[:, EVENTS.index(name)]
+from .dash_fakes import CFG, DT, PHASES, FakeEnv, FakePolicy, ev, run_fake
 
 
 def test_a_foot_over_the_start_line_is_a_false_start() -> None:
@@ -299,115 +207,6 @@ def test_bad_config_is_rejected(field: str, value, match: str) -> None:
         DashController(FakeEnv(1), FakePolicy(1), FakePolicy(0), PHASES, CFG, strategies=["x"])
 
 
-def test_wilson_interval() -> None:
-    lo, hi = wilson(10, 20)
-    assert math.isclose(lo, 0.2993, abs_tol=1e-3) and math.isclose(hi, 0.7007, abs_tol=1e-3)
-    assert wilson(0, 25)[0] == 0.0 and math.isclose(wilson(0, 25)[1], 0.1332, abs_tol=1e-3)
-    assert wilson(25, 25)[1] == 1.0
-
-
-@pytest.mark.parametrize(("b", "c"), [(0, 0), (0, 5), (3, 3), (1, 7), (9, 2), (0, 12)])
-def test_mcnemar_p_against_enumeration(b: int, c: int) -> None:
-    """Oracle: over all 2^n equally likely splits of the n = b + c discordant pairs, the share
-    at least as lopsided as the observed one (two-sided, capped at 1)."""
-    from itertools import product
-
-    from cassie_dash.dash.trials import mcnemar_p
-
-    n, k = b + c, min(b, c)
-    extreme = sum(1 for s in product((0, 1), repeat=n) if min(sum(s), n - sum(s)) <= k)
-    assert mcnemar_p(b, c) == pytest.approx(min(1.0, extreme / 2**n) if n else 1.0)
-
-
-def test_stop_pairs_counts_each_trial_once() -> None:
-    """Trial i of every strategy is one pair: both / only a / only b / neither add up."""
-    from cassie_dash.dash.outcome import DashOutcome
-    from cassie_dash.dash.trials import stop_pairs
-
-    ok = torch.tensor([[1, 1, 0, 0, 1], [1, 0, 1, 0, 1], [0, 0, 0, 0, 1]], dtype=torch.bool)
-    n = ok.numel()
-    nan = torch.full((n,), float("nan"))
-    out = DashOutcome(
-        success=ok.flatten(), finish_time=nan, times=nan[:, None], fell_stage=-torch.ones(n),
-        fall=nan[:, None].expand(n, 2), reason=torch.zeros(n), speed=torch.ones(n),
-        strategy=torch.arange(3).repeat_interleave(5), distance=100.0,
-    )  # fmt: skip
-    rows = {(r["a"], r["b"]): r for r in stop_pairs(out, 5)}
-    r = rows[("immediate", "apex")]
-    assert (r["both"], r["a_only"], r["b_only"], r["neither"]) == (2, 1, 1, 1)
-    r = rows[("apex", "apex-neg")]
-    assert (r["both"], r["a_only"], r["b_only"], r["neither"]) == (1, 2, 0, 2)
-    assert all(r["both"] + r["a_only"] + r["b_only"] + r["neither"] == 5 for r in rows.values())
-    with pytest.raises(ValueError, match="stop_study batch"):
-        stop_pairs(out, 3)
-
-
-def synthetic_gait(offsets, steps=600, noise=0.0, seed=0, step_hz=1.25):
-    """Left stance on [0, 0.6) (ratio 0.4), right half a cycle later; GRF = 400 sin bump over
-    stance (crossings at 0.05 left-loading, 0.55 right-loading); swing height a sin bump with
-    its apex at 0.8 of the foot's own phase. The clock runs at 1.25 Hz, the feet at `step_hz`."""
-    rng = np.random.default_rng(seed)
-    t = np.arange(steps)[:, None] * DT
-    phase = np.remainder(t * 1.25 + np.asarray(offsets)[None], 1.0)
-    gait = np.remainder(t * step_hz + np.asarray(offsets)[None], 1.0)
-    fp = np.stack([gait, np.remainder(gait + 0.5, 1.0)], axis=-1)
-    grf = np.where(fp < 0.6, 400 * np.sin(np.pi * np.minimum(fp, 0.6) / 0.6), 0.0)
-    z = np.where(fp >= 0.6, 0.1 * np.sin(np.pi * (fp - 0.6) / 0.4), 0.0) + 0.05
-    grf = grf + noise * rng.standard_normal(grf.shape) * (grf > 0)
-    z = z + 0.1 * noise / 400 * rng.standard_normal(z.shape)
-    return phase, grf, z
-
-
-def test_phase_estimation_recovers_known_phases() -> None:
-    phase, grf, z = synthetic_gait([0.0, 0.013, 0.29, 0.71], noise=5.0)
-    valid = np.ones(phase.shape, dtype=bool)
-    valid[:40] = False  # settle
-    est = estimate_phases(phase, grf, z, valid, ratio=0.4)
-    assert est.swing_source == "contact" and min(est.n_swings) > 50
-    assert abs(est.start_phase - 0.05) < 0.01 and abs(est.crossing_right - 0.55) < 0.01
-    assert all(abs(a - 0.8) < 0.01 for a in est.apex_phase)
-    assert all(lock > 0.98 for lock in est.apex_lock)
-    # feet that never unload: the clock's swing windows give the apex instead
-    est2 = estimate_phases(phase, grf + 100.0, z, valid, ratio=0.4)
-    assert est2.swing_source == "clock" and all(abs(a - 0.8) < 0.02 for a in est2.apex_phase)
-    assert abs(circular_median(np.array([0.97, 0.99, 0.01, 0.02, 0.04])) - 0.01) < 1e-9
-
-
-def test_apex_lock_separates_a_gait_on_the_clock_from_one_that_drifts() -> None:
-    assert phase_lock(np.array([0.95, 0.05])) > 0.95 and math.isnan(phase_lock(np.zeros(0)))
-    assert phase_lock(np.arange(40) / 40) < 1e-9  # spread evenly round the circle
-    # feet at 1.375 Hz on the 1.25 Hz clock: the apex drifts 0.125 cycle/s through the clock
-    phase, grf, z = synthetic_gait([0.0, 0.013, 0.29, 0.71], steps=1200, step_hz=1.375)
-    valid = np.ones(phase.shape, dtype=bool)
-    est = estimate_phases(phase, grf, z, valid, ratio=0.4)
-    assert est.swing_source == "contact" and all(lock < 0.3 for lock in est.apex_lock)
-
-
-def test_phases_json_roundtrip(tmp_path) -> None:
-    ph = GaitPhases(start_phase=0.05, apex_phase=(0.8, 0.79), meta={"command": "x"})
-    ph.save(tmp_path / "phases.json")
-    back = GaitPhases.load(tmp_path / "phases.json")
-    assert back.start_phase == 0.05 and back.apex_phase == (0.8, 0.79) and back.meta == ph.meta
-    assert all(math.isnan(v) for v in back.apex_lock)  # unmeasured: NaN, also in older files
-    assert back.stop_freq is None  # the schedule's clock, also in older files
-    replace(ph, stop_freq=2.5).save(tmp_path / "stop.json")
-    assert GaitPhases.load(tmp_path / "stop.json").stop_freq == 2.5
-    assert GaitPhases.load(tmp_path / "stop.json").stop_ratio is None
-    full = GaitPhases(
-        start_phase=0.11, apex_phase=(0.01, 0.02), crossing_left=0.11, crossing_right=0.61,
-        n_crossings=(3, 4), n_swings=(5, 6), swing_source="height", apex_lock=(0.9, 0.8),
-        stop_freq=2.5, stop_ratio=0.4, meta={"command": "y"},
-    )  # fmt: skip
-    unset = [f.name for f in fields(GaitPhases) if getattr(full, f.name) == getattr(ph, f.name)]
-    assert unset == [], f"set every field in this test: {unset}"
-    full.save(tmp_path / "full.json")
-    assert GaitPhases.load(tmp_path / "full.json") == full  # every field survives the file
-    with pytest.raises(FileNotFoundError, match="cassie-dash phases"):
-        GaitPhases.load(tmp_path / "missing.json")
-    with pytest.raises(ValueError, match=r"each in \[0, 1\)"):
-        GaitPhases(start_phase=1.2, apex_phase=(0.8, 0.8))
-
-
 def test_race_time_out_scales_with_the_speed():
     """The default time-out leaves a slow dash time to finish (100 m at 1 m/s needs 100 s)."""
     assert DashConfig(speed=1.0, accel_s=2.0).race_limit_s == pytest.approx(2 * (100.0 + 2.0))
@@ -416,123 +215,6 @@ def test_race_time_out_scales_with_the_speed():
     assert DashConfig(speed=1.0, max_race_s=7.0).race_limit_s == 7.0
     with pytest.raises(ValueError, match="max_race_s"):
         DashConfig(max_race_s=0.0)
-
-
-def test_stop_clock_phases_take_the_apexes_from_the_stop_rollout(monkeypatch) -> None:
-    """measure_phases with stop_freq: start phase from the schedule's stepping in place, apex
-    phases (and lock, swings) from the rollout at the stop clock."""
-    from cassie_dash.dash import phases as P
-
-    def fake(policy, cfg, freq, progress):  # two synthetic gaits: apex at 0.8 or at 0.9
-        ph, grf, z = synthetic_gait([0.0, 0.29])
-        if freq is not None:
-            ph = np.remainder(ph - 0.1, 1.0)  # the same gait 0.1 cycle later on the clock
-        valid = np.ones(ph.shape, dtype=bool)
-        est = estimate_phases(ph, grf, z, valid, ratio=0.4)
-        gait = {"speed": 0.0, "ratio": 0.4, "freq": 1.25 if freq is None else freq}
-        return est, P.PhaseTraces(ph, grf, z, valid), gait, 0
-
-    monkeypatch.setattr(P, "_step_in_place", fake)
-    plain, tr = P.measure_phases(None, P.PhaseConfig())
-    stop, tr_stop = P.measure_phases(None, P.PhaseConfig(stop_freq=2.5))
-    assert plain.stop_freq is None and tr.stop is None and stop.stop_freq == 2.5
-    assert stop.start_phase == plain.start_phase
-    shift = np.remainder(np.subtract(stop.apex_phase, plain.apex_phase), 1.0)
-    assert np.allclose(shift, 0.9, atol=0.01)
-    assert tr_stop.stop is not None and stop.meta["stop_gait"]["freq"] == 2.5
-    assert plain.stop_ratio is None and stop.stop_ratio == 0.4
-
-
-def test_dash_start_faces_down_the_track() -> None:
-    """The trials start at x0, y = 0, at rest, heading +x; they differ by the hip joints."""
-    from cassie_dash.dash.controller import place_at_start
-    from cassie_dash.dash.trials import make_dash_env
-    from cassie_dash.tasks.env import HIP_QPOS_IDX
-
-    env = make_dash_env(3, nthread=1)
-    place_at_start(env, -0.5)
-    s = env.sim.read()
-    assert torch.allclose(s.qpos[:, 3:7], torch.tensor([1.0, 0.0, 0.0, 0.0]).expand(3, 4))
-    assert torch.allclose(s.qpos[:, :2], torch.tensor([-0.5, 0.0]).expand(3, 2))
-    assert float(s.qvel.abs().max()) == 0.0
-    hips = s.qpos[:, list(HIP_QPOS_IDX)]
-    assert not torch.allclose(hips[0], hips[1])
-
-
-def test_paired_starts_pair_the_randomized_robots() -> None:
-    """With randomization, a paired world gets its source's robot as well as its pose: the same
-    model parameters and encoder offsets, and (sensor noise off) the same motion bit for bit,
-    while unpaired worlds differ."""
-    from cassie_dash.dash.controller import place_at_start
-    from cassie_dash.dash.trials import make_dash_env
-    from cassie_dash.tasks.env import NoiseConfig
-
-    env = make_dash_env(4, dr=True, nthread=1, noise=NoiseConfig(enabled=False))
-    place_at_start(env, -0.2, torch.tensor([0, 1, 0, 1]))
-    for name, v in env.params.items():
-        assert torch.equal(v[0], v[2]) and torch.equal(v[1], v[3]), name
-    assert not torch.equal(env.params["friction_scale"][0], env.params["friction_scale"][1])
-    assert torch.equal(env.encoder_offset[0], env.encoder_offset[2])
-    robot = env._obs["policy"][:, :35]  # the rest: commands and clock, which the dash sets
-    assert torch.equal(robot[0], robot[2]) and not torch.equal(robot[0], robot[1])
-    env.auto_reset = False
-    for _ in range(10):
-        env.step(0.3 * torch.ones(4, 10))
-    q = env.sim.read().qpos
-    assert torch.equal(q[0], q[2]) and torch.equal(q[1], q[3])
-    assert not torch.allclose(q[0], q[1])
-
-
-def test_splits_of_a_scripted_dash() -> None:
-    """The finish split is the controller's race time; cruising is the commanded speed; the
-    start costs the linear ramp's lost distance: sum over its 10 steps of (1 - (k+1)/10) dt."""
-    out, _, _, _ = run_fake(["apex", "apex"])
-    sp = splits_of(out)
-    assert sp is not None and sp.marks == [1.0]
-    assert torch.allclose(sp.times[:, -1], out.finish_time, atol=1e-5)
-    assert torch.allclose(sp.cruise_speed, torch.tensor(CFG.speed), atol=1e-4)
-    steps = round(CFG.accel_s / DT)
-    lost = DT * sum(1 - (k + 1) / steps for k in range(steps))
-    assert torch.allclose(sp.start_loss, torch.tensor(lost), atol=1e-4)
-    s = summarize(out)
-    assert math.isclose(s["start_loss_s"], lost, abs_tol=1e-4)
-
-
-def test_crossing_times_match_a_plain_loop() -> None:
-    """Oracle: the batched first crossing after each world's start, interpolated, against a
-    loop over worlds and records; a world never started or short of a mark gives NaN."""
-    g = torch.Generator().manual_seed(3)
-    T, N, dt = 200, 6, 0.025
-    time = dt * torch.arange(1, T + 1, dtype=torch.float32)
-    v = 2.0 + torch.randn(T, N, generator=g)  # noisy, sometimes backwards
-    x = -0.2 + (v * dt).cumsum(0)
-    x[:, 4] = -0.2  # world 4 never moves
-    t0 = torch.tensor([0.0, 0.5, 1.0, 0.3, 0.0, float("nan")])
-    marks = [1.0, 3.0, 5.0, 50.0]
-    got = crossing_times(time, x, t0, marks)
-    for n in range(N):
-        for j, m in enumerate(marks):
-            want = float("nan")
-            for k in range(T):
-                if not time[k] >= t0[n] - 1e-9 or x[k, n] < m:
-                    continue
-                t = float(time[k])
-                if k > 0 and time[k - 1] >= t0[n] - 1e-9 and x[k - 1, n] < m:
-                    frac = (m - x[k - 1, n]) / (x[k, n] - x[k - 1, n])
-                    t = float(time[k - 1] + frac * dt)
-                want = t - float(t0[n])
-                break
-            if math.isnan(want):
-                assert math.isnan(float(got[n, j])), (n, j)
-            else:
-                assert float(got[n, j]) == pytest.approx(want, abs=1e-4), (n, j)
-
-
-def test_split_marks() -> None:
-    assert split_marks(100.0) == [10.0 * i for i in range(1, 11)]
-    assert split_marks(25.0) == [10.0, 20.0, 25.0]
-    with pytest.raises(ValueError, match="distance=0"):
-        split_marks(0.0)
 
 
 def test_per_world_speeds_match_one_dash_per_speed() -> None:
@@ -557,28 +239,3 @@ def test_per_world_speeds_match_one_dash_per_speed() -> None:
 def test_bad_per_world_speeds_are_rejected(speeds: list[float], match: str) -> None:
     with pytest.raises(ValueError, match=match):
         DashController(FakeEnv(2), FakePolicy(1.0), FakePolicy(0.0), PHASES, CFG, speeds=speeds)
-
-
-def test_speed_study_rows_on_a_scripted_dash(monkeypatch, tmp_path) -> None:
-    """One row per speed with its own trials; the scripted robot cruises at the command, so
-    cruising = speed and the start costs the ramp's lost distance at every speed."""
-    from cassie_dash.dash import trials as T
-
-    monkeypatch.setattr(T, "make_dash_env", lambda n, **kw: FakeEnv(n))
-    monkeypatch.setattr(T, "place_at_start", lambda env, x0, source=None: env.place(x0))
-    rows, out, _ = T.speed_study(
-        FakePolicy(1.0), FakePolicy(0.0), PHASES, [1.0, 2.0], CFG, trials=3
-    )
-    assert [(r["speed"], r["trials"], r["success"]) for r in rows] == [(1.0, 3, 3), (2.0, 3, 3)]
-    assert int(out.success.numel()) == 6
-    for r in rows:
-        assert r["cruise_speed"] == pytest.approx(r["speed"], abs=1e-4)
-        steps = round(CFG.accel_s / DT)
-        assert r["start_loss_s"] == pytest.approx(
-            DT * sum(1 - (k + 1) / steps for k in range(steps)), abs=1e-4
-        )
-    assert rows[0]["time_s"] > rows[1]["time_s"]
-    T.write_speed_study_csv(rows, tmp_path / "s.csv")
-    assert (tmp_path / "s.csv").read_text().splitlines()[0].startswith("speed,trials,finished")
-    with pytest.raises(ValueError, match="at least one"):
-        T.speed_study(FakePolicy(1.0), FakePolicy(0.0), PHASES, [], CFG)

@@ -218,7 +218,7 @@ def test_phases_command_writes_json_and_figures(policies, tmp_path, monkeypatch,
 
     from cassie_dash.dash import phases as P
 
-    from .test_dash import synthetic_gait
+    from .test_dash_phases import synthetic_gait
 
     phase, grf, z = synthetic_gait([0.0, 0.37])
     valid = np.ones(phase.shape, dtype=bool)

@@ -1,0 +1,105 @@
+"""Gait phases for the dash: start, crossing and apex phases estimated from synthetic traces,
+phase lock, the phases file, and the stop clock's apex phases."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import fields, replace
+
+import numpy as np
+import pytest
+
+from cassie_dash.dash.phases import GaitPhases, circular_median, estimate_phases, phase_lock
+
+from .dash_fakes import DT
+
+
+def synthetic_gait(offsets, steps=600, noise=0.0, seed=0, step_hz=1.25):
+    """Left stance on [0, 0.6) (ratio 0.4), right half a cycle later; GRF = 400 sin bump over
+    stance (crossings at 0.05 left-loading, 0.55 right-loading); swing height a sin bump with
+    its apex at 0.8 of the foot's own phase. The clock runs at 1.25 Hz, the feet at `step_hz`."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(steps)[:, None] * DT
+    phase = np.remainder(t * 1.25 + np.asarray(offsets)[None], 1.0)
+    gait = np.remainder(t * step_hz + np.asarray(offsets)[None], 1.0)
+    fp = np.stack([gait, np.remainder(gait + 0.5, 1.0)], axis=-1)
+    grf = np.where(fp < 0.6, 400 * np.sin(np.pi * np.minimum(fp, 0.6) / 0.6), 0.0)
+    z = np.where(fp >= 0.6, 0.1 * np.sin(np.pi * (fp - 0.6) / 0.4), 0.0) + 0.05
+    grf = grf + noise * rng.standard_normal(grf.shape) * (grf > 0)
+    z = z + 0.1 * noise / 400 * rng.standard_normal(z.shape)
+    return phase, grf, z
+
+
+def test_phase_estimation_recovers_known_phases() -> None:
+    phase, grf, z = synthetic_gait([0.0, 0.013, 0.29, 0.71], noise=5.0)
+    valid = np.ones(phase.shape, dtype=bool)
+    valid[:40] = False  # settle
+    est = estimate_phases(phase, grf, z, valid, ratio=0.4)
+    assert est.swing_source == "contact" and min(est.n_swings) > 50
+    assert abs(est.start_phase - 0.05) < 0.01 and abs(est.crossing_right - 0.55) < 0.01
+    assert all(abs(a - 0.8) < 0.01 for a in est.apex_phase)
+    assert all(lock > 0.98 for lock in est.apex_lock)
+    # feet that never unload: the clock's swing windows give the apex instead
+    est2 = estimate_phases(phase, grf + 100.0, z, valid, ratio=0.4)
+    assert est2.swing_source == "clock" and all(abs(a - 0.8) < 0.02 for a in est2.apex_phase)
+    assert abs(circular_median(np.array([0.97, 0.99, 0.01, 0.02, 0.04])) - 0.01) < 1e-9
+
+
+def test_apex_lock_separates_a_gait_on_the_clock_from_one_that_drifts() -> None:
+    assert phase_lock(np.array([0.95, 0.05])) > 0.95 and math.isnan(phase_lock(np.zeros(0)))
+    assert phase_lock(np.arange(40) / 40) < 1e-9  # spread evenly round the circle
+    # feet at 1.375 Hz on the 1.25 Hz clock: the apex drifts 0.125 cycle/s through the clock
+    phase, grf, z = synthetic_gait([0.0, 0.013, 0.29, 0.71], steps=1200, step_hz=1.375)
+    valid = np.ones(phase.shape, dtype=bool)
+    est = estimate_phases(phase, grf, z, valid, ratio=0.4)
+    assert est.swing_source == "contact" and all(lock < 0.3 for lock in est.apex_lock)
+
+
+def test_phases_json_roundtrip(tmp_path) -> None:
+    ph = GaitPhases(start_phase=0.05, apex_phase=(0.8, 0.79), meta={"command": "x"})
+    ph.save(tmp_path / "phases.json")
+    back = GaitPhases.load(tmp_path / "phases.json")
+    assert back.start_phase == 0.05 and back.apex_phase == (0.8, 0.79) and back.meta == ph.meta
+    assert all(math.isnan(v) for v in back.apex_lock)  # unmeasured: NaN, also in older files
+    assert back.stop_freq is None  # the schedule's clock, also in older files
+    replace(ph, stop_freq=2.5).save(tmp_path / "stop.json")
+    assert GaitPhases.load(tmp_path / "stop.json").stop_freq == 2.5
+    assert GaitPhases.load(tmp_path / "stop.json").stop_ratio is None
+    full = GaitPhases(
+        start_phase=0.11, apex_phase=(0.01, 0.02), crossing_left=0.11, crossing_right=0.61,
+        n_crossings=(3, 4), n_swings=(5, 6), swing_source="height", apex_lock=(0.9, 0.8),
+        stop_freq=2.5, stop_ratio=0.4, meta={"command": "y"},
+    )  # fmt: skip
+    unset = [f.name for f in fields(GaitPhases) if getattr(full, f.name) == getattr(ph, f.name)]
+    assert unset == [], f"set every field in this test: {unset}"
+    full.save(tmp_path / "full.json")
+    assert GaitPhases.load(tmp_path / "full.json") == full  # every field survives the file
+    with pytest.raises(FileNotFoundError, match="cassie-dash phases"):
+        GaitPhases.load(tmp_path / "missing.json")
+    with pytest.raises(ValueError, match=r"each in \[0, 1\)"):
+        GaitPhases(start_phase=1.2, apex_phase=(0.8, 0.8))
+
+
+def test_stop_clock_phases_take_the_apexes_from_the_stop_rollout(monkeypatch) -> None:
+    """measure_phases with stop_freq: start phase from the schedule's stepping in place, apex
+    phases (and lock, swings) from the rollout at the stop clock."""
+    from cassie_dash.dash import phases as P
+
+    def fake(policy, cfg, freq, progress):  # two synthetic gaits: apex at 0.8 or at 0.9
+        ph, grf, z = synthetic_gait([0.0, 0.29])
+        if freq is not None:
+            ph = np.remainder(ph - 0.1, 1.0)  # the same gait 0.1 cycle later on the clock
+        valid = np.ones(ph.shape, dtype=bool)
+        est = estimate_phases(ph, grf, z, valid, ratio=0.4)
+        gait = {"speed": 0.0, "ratio": 0.4, "freq": 1.25 if freq is None else freq}
+        return est, P.PhaseTraces(ph, grf, z, valid), gait, 0
+
+    monkeypatch.setattr(P, "_step_in_place", fake)
+    plain, tr = P.measure_phases(None, P.PhaseConfig())
+    stop, tr_stop = P.measure_phases(None, P.PhaseConfig(stop_freq=2.5))
+    assert plain.stop_freq is None and tr.stop is None and stop.stop_freq == 2.5
+    assert stop.start_phase == plain.start_phase
+    shift = np.remainder(np.subtract(stop.apex_phase, plain.apex_phase), 1.0)
+    assert np.allclose(shift, 0.9, atol=0.01)
+    assert tr_stop.stop is not None and stop.meta["stop_gait"]["freq"] == 2.5
+    assert plain.stop_ratio is None and stop.stop_ratio == 0.4
