@@ -84,6 +84,7 @@ def test_eval_run_bad_input(random_policy: str, capsys) -> None:
         (["--ppo.gamma", "1.5"], "gamma=1.5: allowed range"),
         (["--task.num-envs", "512"], "train.task.num_envs=512: set by --envs (now 256)"),
         (["--task.seed", "3"], "train.task.seed=3: set by --seed (now 0)"),
+        (["--ppo.seed", "3"], "train.ppo.seed=3: set by --seed (now 0)"),
     ],
 )
 def test_train_bad_input_touches_nothing(tmp_path, capsys, flags: list[str], msg: str) -> None:

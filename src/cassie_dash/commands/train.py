@@ -84,21 +84,23 @@ class _TrainArgs:
         self._refuse_shadowed()
 
     def _refuse_shadowed(self) -> None:
-        """--envs / --threads / --seed set the task's num_envs / nthread / seed: a different
-        --task.num-envs (etc.) would be dropped without a word, so it is an error instead."""
+        """--envs / --threads / --seed set the task's num_envs / nthread / seed and the
+        learner's seed: a different --task.num-envs, --ppo.seed (etc.) would be dropped without
+        a word, so it is an error instead."""
         task = getattr(self, "task", None)
         if task is None:
             return
         default = type(self).__dataclass_fields__["task"].default_factory()  # type: ignore[misc]
-        for name, flag, value in (
-            ("num_envs", "--envs", self.envs),
-            ("nthread", "--threads", self.threads),
-            ("seed", "--seed", self.seed),
+        for group, cfg, base, name, flag, value in (
+            ("task", task, default, "num_envs", "--envs", self.envs),
+            ("task", task, default, "nthread", "--threads", self.threads),
+            ("task", task, default, "seed", "--seed", self.seed),
+            ("ppo", self.ppo, campaign_ppo(), "seed", "--seed", self.seed),
         ):
-            given = getattr(task, name)
-            if given != getattr(default, name) and given != value:
+            given = getattr(cfg, name)
+            if given != getattr(base, name) and given != value:
                 raise ValueError(
-                    f"train.task.{name}={given}: set by {flag} (now {value}); "
+                    f"train.{group}.{name}={given}: set by {flag} (now {value}); "
                     f"give {flag} {given} instead"
                 )
 
