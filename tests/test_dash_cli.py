@@ -163,6 +163,8 @@ def test_bad_input_exits_2(policies, tmp_path, capsys) -> None:
     assert "choose one study" in capsys.readouterr().err
     assert main([*argv, "--study-speed"]) == 2  # the flag with no speeds is not a plain dash
     assert "give at least one speed" in capsys.readouterr().err
+    assert main([*argv, "--best-speed", "--speed", "3"]) == 2  # one would be dropped
+    assert "--best-speed with --speed 3.0: choose one" in capsys.readouterr().err
 
 
 def test_pose_library_roundtrip(tmp_path) -> None:

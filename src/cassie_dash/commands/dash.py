@@ -253,6 +253,8 @@ def _dash(args: DashArgs) -> int:
 
     cfg = args.dash
     if args.best_speed:
+        if cfg.speed != DashConfig().speed:
+            raise ValueError(f"--best-speed with --speed {cfg.speed}: choose one")
         cfg = replace(cfg, speed=best_speed(args.run_policy))
         print(f"best speed held by {args.run_policy}: {cfg.speed} m/s")
     resolve(cfg.schedule)  # a bad schedule fails before any simulation
