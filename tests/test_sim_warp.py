@@ -215,10 +215,12 @@ def test_general_pd_and_delay_match_cpu() -> None:
 
 
 def test_task_runs_on_warp() -> None:
-    """The task layer runs unchanged on the Warp backend (interface check)."""
+    """The task layer runs unchanged on the Warp backend (interface check), on the training
+    physics (12 substeps of 480 Hz per 40 Hz policy step)."""
+    from cassie_dash.commands.train import TRAIN_SUBSTEPS, training_model
     from cassie_dash.tasks.run import RunTask, RunTaskConfig
 
-    cfg = RunTaskConfig(num_envs=N, nthread=1, substeps=5)
+    cfg = RunTaskConfig(num_envs=N, nthread=1, substeps=TRAIN_SUBSTEPS, model=training_model())
     env = RunTask(cfg, sim=WarpSim(N, 1, cfg.model, device="cpu"))
     for _ in range(3):
         obs, rew, dones, extras = env.step(torch.zeros(N, 10))

@@ -164,7 +164,7 @@ def _train(name: str, args: TrainRunArgs | TrainStandArgs) -> int:
     runner = Runner(env, ppo, train, obs_layout=env.obs_layout())
     timer = None
     budget_used = threading.Event()
-    if args.max_seconds is not None:  # stops like Ctrl-C: saves at the next iteration boundary
+    if args.max_seconds is not None:  # stops like Ctrl-C: drops the rollout, saves the last update
 
         def stop() -> None:
             budget_used.set()
