@@ -30,6 +30,14 @@ def test_lists_commands(capsys) -> None:
     assert main(["no-such-command"]) == 2
 
 
+@pytest.mark.parametrize("module", ["cassie_dash", "cassie_dash.cli"])
+def test_python_m_lists_every_command(module: str) -> None:
+    """`python -m` (how tools/gpu_run.sh calls it on a machine without the entry point) sees
+    the commands registered by the command modules, not only the ones in cli.py."""
+    r = subprocess.run([sys.executable, "-m", module], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and "train run" in r.stdout and "bench warp" in r.stdout, r.stdout
+
+
 _FLOOD = """
 import sys
 from cassie_dash.cli import COMMANDS, main

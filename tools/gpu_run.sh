@@ -23,9 +23,9 @@ if [ -f .wpcache/warp-cache.tgz ]; then  # kernels compiled by an earlier sessio
   mkdir -p ~/.cache/warp && tar xzf .wpcache/warp-cache.tgz -C ~/.cache/warp
 fi
 # 1. check + speed: sim alone, then the task, at ENVS worlds (first one compiles the kernels)
-timeout 240 $PY -m cassie_dash.cli bench warp --worlds "$ENVS" --steps 10 --device "$DEVICE" \
+timeout 240 $PY -m cassie_dash bench warp --worlds "$ENVS" --steps 10 --device "$DEVICE" \
   2>&1 | grep -v '^Module ' | tee "$OUT/bench.log"
-timeout 120 $PY -m cassie_dash.cli bench warp --worlds "$ENVS" --steps 10 --device "$DEVICE" --task \
+timeout 120 $PY -m cassie_dash bench warp --worlds "$ENVS" --steps 10 --device "$DEVICE" --task \
   2>&1 | grep -v '^Module ' | tee -a "$OUT/bench.log"
 # 2. train with what is left (60 s kept for the final save and the copies)
 LEFT=$((LIMIT - SECONDS - 60))
@@ -34,7 +34,7 @@ if [ "$LEFT" -gt 30 ]; then
   ARGS=(train run --envs "$ENVS" --max-seconds "$LEFT" --out /tmp/run --overwrite
         --backend warp --device "$DEVICE" --no-progress --samples 1000000000000)
   [ -f "$RESUME" ] && ARGS+=(--resume "$RESUME")
-  timeout $((LEFT + 50)) $PY -m cassie_dash.cli "${ARGS[@]}" 2>&1 | grep -v '^Module ' \
+  timeout $((LEFT + 50)) $PY -m cassie_dash "${ARGS[@]}" 2>&1 | grep -v '^Module ' \
     > "$OUT/train.log"
   tail -2 "$OUT/train.log"
   cp -L /tmp/run/latest.pt "$OUT/checkpoint.pt" && cp /tmp/run/metrics.csv "$OUT/"

@@ -135,5 +135,7 @@ def _dispatch(argv: list[str]) -> int:
     return 0 if not argv or argv[0] in ("-h", "--help") else 2
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+if __name__ == "__main__":  # `python -m cassie_dash.cli`: dispatch through the imported module,
+    from cassie_dash.cli import main as _main  # whose registry the command modules fill
+
+    sys.exit(_main())
