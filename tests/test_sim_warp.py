@@ -253,3 +253,32 @@ def test_graph_replay_equals_eager_launches(pair) -> None:
         assert torch.equal(a.qpos, b.qpos) and torch.equal(a.qvel, b.qvel)
         for name in a.sensors:
             assert torch.equal(a.sensors[name], b.sensors[name]), name
+
+
+@pytest.mark.slow
+def test_gpu_script_dry_run(tmp_path) -> None:
+    """tools/gpu_run.sh as docs/GPU.md has it dry-run before a lease (on Warp's CPU device, no
+    install): it benches the simulator and the task, resumes the shipped policy, trains until
+    its budget and leaves the checkpoint, metrics and logs in $OUT (~2 min)."""
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from cassie_dash.learn.checkpoint import load_checkpoint
+
+    root = Path(__file__).resolve().parents[1]
+    env = os.environ | {"SKIP_INSTALL": "1", "DEVICE": "cpu", "PY": sys.executable}
+    env |= {"OUT": str(tmp_path / "out")}
+    r = subprocess.run(
+        ["bash", "tools/gpu_run.sh", "4", "160"], cwd=root, env=env, capture_output=True,
+        text=True, timeout=400,
+    )  # fmt: skip
+    out = tmp_path / "out"
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    bench = [line for line in (out / "bench.log").read_text().splitlines() if line.startswith("{")]
+    assert [json.loads(line)["what"] for line in bench] == ["sim", "task"]
+    shipped = load_checkpoint(root / "policies/run/checkpoint.pt")["iteration"]
+    assert load_checkpoint(out / "checkpoint.pt")["iteration"] > shipped
+    assert "time budget" in (out / "train.log").read_text()
