@@ -168,7 +168,7 @@ def _train(name: str, args: TrainRunArgs | TrainStandArgs) -> int:
 
         def stop() -> None:
             budget_used.set()
-            runner.request_stop()
+            runner.request_stop(reason=f"time budget of {args.max_seconds} s used")
 
         timer = threading.Timer(args.max_seconds, stop)
         timer.daemon = True
@@ -181,8 +181,7 @@ def _train(name: str, args: TrainRunArgs | TrainStandArgs) -> int:
         f"wall {out['wall_s']:.0f} s  checkpoint {out['checkpoint']}"
     )
     if out.get("interrupted") and budget_used.is_set():
-        print(f"time budget of {args.max_seconds} s used: stopped and saved")
-        return 0
+        return 0  # the runner said so: "time budget of S s used: saved PATH, exiting"
     if out.get("interrupted"):
         import signal
 

@@ -107,6 +107,7 @@ class Runner:
         self._resumed = False
         self._obs: TensorDict | None = obs
         self._stop: int | None = None
+        self._stop_reason: str | None = None
         if self.train_cfg.resume:
             self.resume(self.train_cfg.resume)
 
@@ -116,9 +117,10 @@ class Runner:
         return self.env.num_envs * self.ppo_cfg.num_steps_per_env
 
     # --- one iteration -------------------------------------------------------------------
-    def request_stop(self, signum: int = signal.SIGINT) -> None:
-        """Ask the loop to save and return at the next env step."""
-        self._stop = signum
+    def request_stop(self, signum: int = signal.SIGINT, reason: str | None = None) -> None:
+        """Ask the loop to save and return at the next env step; `reason` is what the log says
+        stopped it (default: the signal's name)."""
+        self._stop, self._stop_reason = signum, reason
 
     def train_iteration(self) -> dict[str, float] | None:
         """Collect one rollout and update; None if a stop request cut the rollout short."""
@@ -172,7 +174,7 @@ class Runner:
         logger = MetricsLogger(self.out_dir, self.iteration)
         (self.out_dir / "model.txt").write_text(self.model_summary)
         self.alg.train_mode()
-        self._stop = None
+        self._stop = self._stop_reason = None
         if self.train_cfg.init_at_random_ep_len and self.iteration == 0 and not self._resumed:
             self._randomize_episode_lengths()
         wall0, t0, samples0 = self.wall_s, perf_counter(), self.samples
@@ -209,7 +211,7 @@ class Runner:
                 if self.last_checkpoint is None or self._saved_iteration != self.iteration:
                     self.save()
                 if self._stop is not None:
-                    name = signal.Signals(self._stop).name
+                    name = self._stop_reason or signal.Signals(self._stop).name
                     progress.console.print(f"{name}: saved {self.last_checkpoint}, exiting")
         finally:
             logger.close()
