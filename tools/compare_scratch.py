@@ -1,9 +1,11 @@
 """From-scratch learning curves side by side at matched sample counts.
 
-Usage: python tools/compare_scratch.py [NAME=METRICS.csv ...] (default: run 2's start, the
-campaign curve, against session 35's default-flag runs at 256 and 128 worlds). Prints, per
-sample mark, each run's mean episode length, speed error, forward speed and curriculum top
-speed (means of the rows within +-0.2M samples of the mark; '-' where a run has none).
+Usage: python tools/compare_scratch.py [--by-iteration] [NAME=METRICS.csv ...] (default: run
+2's start, the campaign curve, against session 35's default-flag runs at 256 and 128 worlds).
+Prints, per sample mark, each run's mean episode length, speed error, forward speed and
+curriculum top speed (means of the rows within +-0.2M samples of the mark; '-' where a run has
+none). --by-iteration: the same per PPO update (rows within +-25 iterations of the mark), to
+tell "fewer samples per update" from "learns less per update".
 """
 
 import csv
@@ -16,6 +18,7 @@ DEFAULT = {
 }
 KEYS = ("mean_episode_length", "speed_error", "forward_speed", "speed_max")
 MARKS = (0.5e6, 1e6, 2e6, 3e6, 3.5e6, 4e6, 4.5e6, 5e6, 5.5e6, 6e6, 7e6, 8e6, 10e6, 12e6, 14e6)
+ITER_MARKS = (250, 500, 750, 1000, 1250, 1500, 1750, 2000, 2500, 3000, 3500, 4000, 4500)
 
 
 def load(path: str) -> list[dict[str, float]]:
@@ -23,19 +26,23 @@ def load(path: str) -> list[dict[str, float]]:
         return [{k: float(v) for k, v in r.items() if v} for r in csv.DictReader(f)]
 
 
-def at(rows: list[dict[str, float]], s: float, key: str, w: float = 2e5) -> str:
-    sel = [r[key] for r in rows if abs(r["samples"] - s) <= w and key in r]
+def at(rows: list[dict[str, float]], s: float, key: str, col: str = "samples") -> str:
+    w = 2e5 if col == "samples" else 25
+    sel = [r[key] for r in rows if abs(r[col] - s) <= w and key in r]
     return f"{sum(sel) / len(sel):.3f}" if sel else "-"
 
 
-def main(paths: dict[str, str]) -> None:
+def main(paths: dict[str, str], by_iteration: bool = False) -> None:
     runs = {name: load(p) for name, p in paths.items()}
-    print("samples | " + " | ".join(f"{k} ({'/'.join(runs)})" for k in KEYS))
-    for s in MARKS:
-        cells = ("/".join(at(r, s, k) for r in runs.values()) for k in KEYS)
-        print(f"{s / 1e6:.1f}M | " + " | ".join(cells))
+    col, marks = ("iteration", ITER_MARKS) if by_iteration else ("samples", MARKS)
+    print(f"{col} | " + " | ".join(f"{k} ({'/'.join(runs)})" for k in KEYS))
+    for s in marks:
+        cells = ("/".join(at(r, s, k, col) for r in runs.values()) for k in KEYS)
+        print((f"{s:.0f}" if by_iteration else f"{s / 1e6:.1f}M") + " | " + " | ".join(cells))
 
 
 if __name__ == "__main__":
     args = sys.argv[1:]
-    main(dict(a.split("=", 1) for a in args) if args else DEFAULT)
+    by_it = "--by-iteration" in args
+    args = [a for a in args if a != "--by-iteration"]
+    main(dict(a.split("=", 1) for a in args) if args else DEFAULT, by_it)
