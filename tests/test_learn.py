@@ -256,6 +256,18 @@ def test_sigterm_saves_and_exits(tmp_path: Path) -> None:
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
 
 
+def test_stop_before_learn_is_honoured_and_cleared(tmp_path: Path) -> None:
+    """A stop asked for before learn() (a time budget that ran out during set-up) saves and
+    returns at once; the next learn() call trains again."""
+    ppo = small_ppo()
+    runner = Runner(ReachEnv(), ppo, train_cfg(tmp_path, 10**9))
+    runner.request_stop(reason="budget")
+    out = runner.learn()
+    assert out["interrupted"] and out["iteration"] == 0 and (tmp_path / "latest.pt").exists()
+    out = runner.learn(samples=8 * ppo.num_steps_per_env)
+    assert not out["interrupted"] and out["iteration"] == 1
+
+
 def test_export_policy_folder(tmp_path: Path) -> None:
     ppo = small_ppo(actor_rnn_hidden_dim=128, actor_hidden_dims=(128, 128))
     runner = Runner(ReachEnv(), ppo, train_cfg(tmp_path / "run", 8 * ppo.num_steps_per_env))

@@ -108,6 +108,7 @@ class Runner:
         self._obs: TensorDict | None = obs
         self._stop: int | None = None
         self._stop_reason: str | None = None
+        self._started = False  # learn() has run: the out dir holds this runner's run
         if self.train_cfg.resume:
             self.resume(self.train_cfg.resume)
 
@@ -171,10 +172,10 @@ class Runner:
         """Train until ``samples`` (default ``train.samples``) total samples; returns a summary."""
         budget = int(self.train_cfg.samples if samples is None else samples)
         self._check_out_dir()
+        self._started = True
         logger = MetricsLogger(self.out_dir, self.iteration)
         (self.out_dir / "model.txt").write_text(self.model_summary)
-        self.alg.train_mode()
-        self._stop = self._stop_reason = None
+        self.alg.train_mode()  # a stop asked for before this call is honoured at once
         if self.train_cfg.init_at_random_ep_len and self.iteration == 0 and not self._resumed:
             self._randomize_episode_lengths()
         wall0, t0, samples0 = self.wall_s, perf_counter(), self.samples
@@ -215,7 +216,7 @@ class Runner:
                     progress.console.print(f"{name}: saved {self.last_checkpoint}, exiting")
         finally:
             logger.close()
-        return {
+        summary = {
             "iteration": self.iteration,
             "samples": self.samples,
             "wall_s": self.wall_s,
@@ -226,6 +227,8 @@ class Runner:
             "interrupted": self._stop is not None,
             "signal": signal.Signals(self._stop).name if self._stop is not None else None,
         }
+        self._stop = self._stop_reason = None  # the next learn() call starts clean
+        return summary
 
     def _randomize_episode_lengths(self) -> None:
         buf = self.env.episode_length_buf
@@ -234,8 +237,9 @@ class Runner:
         buf.copy_(torch.randint(0, high, buf.shape, generator=gen, device=buf.device))
 
     def _check_out_dir(self) -> None:
-        """Refuse to start a fresh run over an existing one unless ``overwrite``."""
-        if self._resumed or self.train_cfg.overwrite:
+        """Refuse to start a fresh run over an existing one unless ``overwrite`` (this runner's
+        own run, from an earlier learn() call, goes on)."""
+        if self._resumed or self.train_cfg.overwrite or self._started:
             return
         if (self.out_dir / LATEST).exists() or (self.out_dir / "metrics.csv").exists():
             raise FileExistsError(
