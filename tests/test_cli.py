@@ -90,7 +90,7 @@ def test_eval_run_bad_input(random_policy: str, capsys) -> None:
         (["--envs", "0"], "train.envs=0: allowed range [1, 1000000]"),
         (["--max-seconds", "-1"], "train.max_seconds=-1.0: allowed range (0.0, "),
         (["--ppo.gamma", "1.5"], "gamma=1.5: allowed range"),
-        (["--task.num-envs", "512"], "train.task.num_envs=512: set by --envs (now 256)"),
+        (["--task.num-envs", "512"], "train.task.num_envs=512: set by --envs (now 128)"),
         (["--task.seed", "3"], "train.task.seed=3: set by --seed (now 0)"),
         (["--ppo.seed", "3"], "train.ppo.seed=3: set by --seed (now 0)"),
     ],

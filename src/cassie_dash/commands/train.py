@@ -109,6 +109,11 @@ class _TrainArgs:
 class TrainRunArgs(_TrainArgs):
     """Train the running policy (PPO + LSTM, mirror loss)."""
 
+    envs: int = 128
+    """Parallel worlds (overrides task.num_envs). From scratch, learning goes by PPO updates
+    (runs at 128 and 256 worlds match update for update), so 128 get there on half the samples,
+    ~1.75x sooner given 256's +13 % samples/s (docs/TRAINING.md, sessions 35-37); the
+    campaign's resumes pass 256."""
     samples: int = 20_000_000
     """Sample budget (policy steps summed over worlds), counted across resumes."""
     out: str = "runs/train-run"
