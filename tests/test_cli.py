@@ -139,9 +139,13 @@ def test_eval_run_randomization_ranges(random_policy: str, capsys, monkeypatch) 
     argv += ["--settle", "0.5", "--ramp", "0.5"]
     assert main([*argv, "--dr", "--randomization.spring", "1.1", "1.2"]) == 0
     assert seen[-1].enabled and seen[-1].spring == (1.1, 1.2)
-    assert main([*argv, "--randomization.spring", "1.1", "1.2"]) == 0  # no --dr: nominal model
-    assert not seen[-1].enabled
     capsys.readouterr()
+    n = len(seen)
+    assert (
+        main([*argv, "--randomization.spring", "1.1", "1.2"]) == 2
+    )  # no --dr: it would be dropped
+    assert "add --dr" in capsys.readouterr().out and len(seen) == n
+    assert main(argv) == 0 and not seen[-1].enabled  # no --dr: the nominal robot
     with pytest.raises(SystemExit) as e:
         main([*argv, "--dr", "--randomization.spring", "1.2", "1.1"])
     assert e.value.code == 2

@@ -62,6 +62,10 @@ def eval_run_cmd(argv: list[str], prog: str) -> int:
         print("error: --randomization.no-enabled: randomization is switched by --dr (on) or")
         print("its absence (off); --randomization.FIELD LO HI only sets the ranges")
         return 2
+    if not args.dr and args.randomization != RandomizationConfig():
+        print("error: --randomization.FIELD LO HI sets a range drawn with --dr, and --dr is off:")
+        print("add --dr (without it the evaluation runs the nominal robot)")
+        return 2
     try:
         policy = Policy.load(args.policy)
         rows = evaluate_run(
