@@ -1,7 +1,7 @@
 """From-scratch learning curves side by side at matched sample counts.
 
 Usage: python tools/compare_scratch.py [--by-iteration] [NAME=METRICS.csv ...] (default: run
-2's start, the campaign curve, against session 35's default-flag runs at 256 and 128 worlds).
+2's start, the campaign curve, against the from-scratch runs at 256 and 128 worlds, and 128's second seed).
 Prints, per sample mark, each run's mean episode length, speed error, forward speed and
 curriculum top speed (means of the rows within +-0.2M samples of the mark; '-' where a run has
 none). --by-iteration: the same per PPO update (rows within +-25 iterations of the mark), to
@@ -15,6 +15,7 @@ DEFAULT = {
     "run2": "policies/campaign/metrics.csv",
     "s35w256": "policies/campaign/scratch/w256_metrics.csv",
     "s35w128": "policies/campaign/scratch/w128_metrics.csv",
+    "s37w128s1": "policies/campaign/scratch/w128_s1_metrics.csv",
 }
 KEYS = ("mean_episode_length", "speed_error", "forward_speed", "speed_max")
 MARKS = (0.5e6, 1e6, 2e6, 3e6, 3.5e6, 4e6, 4.5e6, 5e6, 5.5e6, 6e6, 7e6, 8e6, 10e6, 12e6, 14e6)
