@@ -1,7 +1,8 @@
 """From-scratch learning curves side by side at matched sample counts.
 
 Usage: python tools/compare_scratch.py [--by-iteration] [NAME=METRICS.csv ...] (default: run
-2's start, the campaign curve, against the from-scratch runs at 256 and 128 worlds, and 128's second seed).
+2's start, the campaign curve, against the from-scratch runs at 256 and 128 worlds, and
+128's second seed).
 Prints, per sample mark, each run's mean episode length, speed error, forward speed and
 curriculum top speed (means of the rows within +-0.2M samples of the mark; '-' where a run has
 none). --by-iteration: the same per PPO update (rows within +-25 iterations of the mark), to
