@@ -270,7 +270,7 @@ def test_gpu_script_dry_run(tmp_path) -> None:
 
     root = Path(__file__).resolve().parents[1]
     env = os.environ | {"SKIP_INSTALL": "1", "DEVICE": "cpu", "PY": sys.executable}
-    env |= {"OUT": str(tmp_path / "out")}
+    env |= {"OUT": str(tmp_path / "out"), "RUN": str(tmp_path / "run")}  # not /tmp/run
     r = subprocess.run(
         ["bash", "tools/gpu_run.sh", "4", "160"], cwd=root, env=env, capture_output=True,
         text=True, timeout=400,

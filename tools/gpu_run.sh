@@ -11,6 +11,7 @@ mkdir -p "$OUT"
 PY=${PY:-python3}
 DEVICE=${DEVICE:-cuda:0}
 RESUME=${RESUME:-policies/run/checkpoint.pt}
+RUN=${RUN:-/tmp/run}  # the training run folder (emptied first)
 if [ -z "${SKIP_INSTALL:-}" ]; then
   mkdir -p /tmp/wp && cp .whl/p*/warp.part* /tmp/wp/ 2>/dev/null
   cat /tmp/wp/warp.part0? > /tmp/warp_lang-1.19.0-py3-none-manylinux_2_28_x86_64.whl
@@ -30,14 +31,14 @@ timeout 120 $PY -m cassie_dash bench warp --worlds "$ENVS" --steps 10 --device "
 # 2. train with what is left (60 s kept for the final save and the copies)
 LEFT=$((LIMIT - SECONDS - 60))
 if [ "$LEFT" -gt 30 ]; then
-  rm -rf /tmp/run
-  ARGS=(train run --envs "$ENVS" --max-seconds "$LEFT" --out /tmp/run --overwrite
+  rm -rf "$RUN"
+  ARGS=(train run --envs "$ENVS" --max-seconds "$LEFT" --out "$RUN" --overwrite
         --backend warp --device "$DEVICE" --no-progress --samples 1000000000000)
   [ -f "$RESUME" ] && ARGS+=(--resume "$RESUME")
   timeout $((LEFT + 50)) $PY -m cassie_dash "${ARGS[@]}" 2>&1 | grep -v '^Module ' \
     > "$OUT/train.log"
   tail -2 "$OUT/train.log"
-  cp -L /tmp/run/latest.pt "$OUT/checkpoint.pt" && cp /tmp/run/metrics.csv "$OUT/"
+  cp -L "$RUN/latest.pt" "$OUT/checkpoint.pt" && cp "$RUN/metrics.csv" "$OUT/"
 fi
 # 3. the kernel cache, for the next session to carry as .wpcache/ (comes back if <= 16 MiB)
 tar czf "$OUT/warp-cache.tgz" -C ~/.cache/warp . && ls -la "$OUT"
