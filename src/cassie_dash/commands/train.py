@@ -2,17 +2,18 @@
 
 from __future__ import annotations
 
+import json
 import sys
 import threading
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Literal
+from typing import Literal, TypeVar
 
 import tyro
 
 from cassie_dash.checks import check_ranges
 from cassie_dash.cli import _table, command, emit_json
-from cassie_dash.learn.config import PPOConfig, TrainConfig
+from cassie_dash.learn.config import PPOConfig, TrainConfig, config_from_dict, config_to_dict
 from cassie_dash.model.mjcf import ModelConfig
 from cassie_dash.tasks import registry
 from cassie_dash.tasks.run import RunTaskConfig
@@ -56,7 +57,9 @@ class _TrainArgs:
     out: str = "runs/train"
     """Run folder: checkpoints, latest.pt, metrics.csv, tb/."""
     resume: str | None = None
-    """Checkpoint to resume from (model, optimizer, normalizer, counters, RNG, curriculum)."""
+    """Checkpoint to resume from (model, optimizer, normalizer, counters, RNG, curriculum). The
+    settings it was trained with (task, PPO, worlds, seed, samples) become the other flags'
+    defaults: a flag changes only what it names."""
     seed: int = 0
     """Seed of the task and of the learner."""
     threads: int = 2
@@ -195,14 +198,102 @@ def _train(name: str, args: TrainRunArgs | TrainStandArgs) -> int:
     return 0
 
 
+A = TypeVar("A", TrainRunArgs, TrainStandArgs)
+
+
+def _flag_value(argv: list[str], flag: str) -> str | None:
+    """The value of ``flag`` in ``argv`` (``--flag V`` or ``--flag=V``; the last one wins)."""
+    value = None
+    for i, a in enumerate(argv):
+        if a == flag and i + 1 < len(argv):
+            value = argv[i + 1]
+        elif a.startswith(flag + "="):
+            value = a.split("=", 1)[1]
+    return value
+
+
+def resume_defaults(cls: type[A], name: str, path: str) -> tuple[A, list[str]]:
+    """The flags' defaults for resuming ``path``: the task, PPO settings, worlds, seed and sample
+    budget it was trained with, so that a resume continues that run and a flag changes only what
+    it names (the campaign's resume line needed two dozen flags to say "as before"). Threads,
+    backend, device and the run folder stay this machine's. Returns the defaults and notes on
+    what the checkpoint does not record or no longer applies."""
+    from cassie_dash.learn.checkpoint import load_checkpoint
+
+    data = load_checkpoint(path)
+    config = json.loads(data["config_json"])
+    trained = config.get("train", {}).get("task", name)
+    if trained != name:
+        raise ValueError(f"--resume {path}: trained on task {trained!r}; use `train {trained}`")
+    base = cls()
+    task, missing, unknown = config_from_dict(type(base.task), config.get("env", {}))
+    ppo, missing_ppo, unknown_ppo = config_from_dict(PPOConfig, config.get("ppo", {}))
+    # --envs / --threads / --seed carry these (see _refuse_shadowed)
+    task = replace(
+        task, num_envs=base.task.num_envs, nthread=base.task.nthread, seed=base.task.seed
+    )
+    lib, default_lib = getattr(task, "pose_library", None), getattr(base.task, "pose_library", None)
+    notes = []
+    if lib and not Path(lib).exists() and default_lib and Path(default_lib).exists():
+        task = replace(task, pose_library=default_lib)  # type: ignore[call-arg]
+        notes.append(f"task.pose_library: {lib} is not here, today's default {default_lib}")
+    train = config.get("train", {})
+    defaults = replace(
+        base,
+        task=task,
+        ppo=replace(ppo, seed=base.ppo.seed),
+        envs=int(train.get("num_envs", task.num_envs)),
+        seed=int(ppo.seed),
+        samples=int(train.get("samples", base.samples)),
+    )
+    now = _flat({"task": config_to_dict(task), "ppo": config_to_dict(ppo)})
+    recorded = [f"task.{k}" for k in missing] + [f"ppo.{k}" for k in missing_ppo]
+    notes += [f"{k}: not recorded, today's default {now.get(k, '')}" for k in recorded]
+    notes += [f"{k}: no longer a setting, dropped" for k in unknown + unknown_ppo]
+    return defaults, notes
+
+
+def _flat(cfg: object, prefix: str = "") -> dict[str, object]:
+    out: dict[str, object] = {}
+    for k, v in (config_to_dict(cfg) if not isinstance(cfg, dict) else cfg).items():
+        out |= _flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {prefix + k: v}
+    return out
+
+
+def _parse(cls: type[A], name: str, argv: list[str], prog: str) -> A | None:
+    """Parse the flags; with --resume their defaults are the checkpoint's settings, and what
+    the flags change from them is printed (None: the checkpoint cannot be read, already said)."""
+    path = _flag_value(argv, "--resume")
+    if path is None or path == "None":
+        return tyro.cli(cls, args=argv, prog=prog)
+    try:
+        defaults, notes = resume_defaults(cls, name, path)
+    except (ValueError, FileNotFoundError) as e:
+        print(f"train {name}: {e}")
+        return None
+    args = tyro.cli(cls, args=argv, prog=prog, default=defaults)
+    keep = ("task.", "ppo.", "envs", "seed", "samples")
+    old, new = _flat(defaults), _flat(args)
+    changed = [
+        f"{k}: {old[k]} -> {new[k]}" for k in new if k.startswith(keep) and old.get(k) != new[k]
+    ]
+    lines = [f"resuming {path} with the settings it was trained with"]
+    if changed:
+        lines += ["changed by flags:", *(f"  {c}" for c in changed)]
+    print("\n".join(lines + notes))
+    return args
+
+
 @command("train run")
 def train_run_cmd(argv: list[str], prog: str) -> int:
-    return _train("run", tyro.cli(TrainRunArgs, args=argv, prog=prog))
+    args = _parse(TrainRunArgs, "run", argv, prog)
+    return 2 if args is None else _train("run", args)
 
 
 @command("train stand")
 def train_stand_cmd(argv: list[str], prog: str) -> int:
-    return _train("stand", tyro.cli(TrainStandArgs, args=argv, prog=prog))
+    args = _parse(TrainStandArgs, "stand", argv, prog)
+    return 2 if args is None else _train("stand", args)
 
 
 @dataclass

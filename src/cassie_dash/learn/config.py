@@ -8,8 +8,11 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import types
+import typing
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Literal, TypeVar
 
 from cassie_dash.checks import check_ranges
 
@@ -17,6 +20,8 @@ MIRROR_PPO_CLASS = "cassie_dash.learn.mirror_ppo:MirrorPPO"
 RNN_MODEL_CLASS = "rsl_rl.models:RNNModel"
 MLP_MODEL_CLASS = "rsl_rl.models:MLPModel"
 GAUSSIAN_CLASS = "rsl_rl.modules:GaussianDistribution"
+
+C = TypeVar("C")
 
 
 @dataclass
@@ -269,14 +274,38 @@ def config_to_dict(cfg: Any) -> dict[str, Any]:
     return json.loads(json.dumps(_listify(cfg), default=str))
 
 
-def ppo_config_from_dict(data: dict[str, Any]) -> PPOConfig:
-    """Rebuild a ``PPOConfig`` from ``config_to_dict`` output (unknown keys are ignored)."""
-    names = {f.name for f in dataclasses.fields(PPOConfig)}
-    kwargs = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items() if k in names}
-    return PPOConfig(**kwargs)
+def config_from_dict(cls: type[C], data: Mapping[str, Any]) -> tuple[C, list[str], list[str]]:
+    """Rebuild dataclass ``cls`` (nested dataclasses, dicts of them, tuples) from
+    ``config_to_dict`` output, e.g. the config a checkpoint was trained with.
+
+    Returns the config, the dotted names of the fields ``data`` does not record (they take
+    today's defaults) and of the keys ``cls`` no longer has (dropped).
+    """
+    missing: list[str] = []
+    unknown: list[str] = []
+    return _build(cls, data, "", missing, unknown), missing, unknown
 
 
-def train_config_from_dict(data: dict[str, Any]) -> TrainConfig:
-    """Rebuild a ``TrainConfig`` from ``config_to_dict`` output (unknown keys are ignored)."""
-    names = {f.name for f in dataclasses.fields(TrainConfig)}
-    return TrainConfig(**{k: v for k, v in data.items() if k in names})
+def _build(tp: Any, value: Any, name: str, missing: list[str], unknown: list[str]) -> Any:
+    if dataclasses.is_dataclass(tp) and isinstance(value, Mapping):
+        hints = typing.get_type_hints(tp)
+        fields = {f.name: f for f in dataclasses.fields(tp) if f.init}
+        unknown += [name + k for k in value if k not in fields]
+        missing += [name + k for k in fields if k not in value]
+        kwargs = {
+            k: _build(hints[k], v, f"{name}{k}.", missing, unknown)
+            for k, v in value.items()
+            if k in fields
+        }
+        return tp(**kwargs)
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if origin in (types.UnionType, typing.Union):  # X | None
+        if value is None:
+            return None
+        tp = next(a for a in args if a is not type(None))
+        return _build(tp, value, name, missing, unknown)
+    if origin is dict and isinstance(value, Mapping):
+        return {k: _build(args[1], v, f"{name}{k}.", missing, unknown) for k, v in value.items()}
+    if origin is tuple and isinstance(value, (list, tuple)):
+        return tuple(value)
+    return value

@@ -1,0 +1,108 @@
+"""`train run|stand --resume`: a resume continues the run it names, and a flag changes only
+what it says (the checkpoint's settings are the flags' defaults)."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from cassie_dash.cli import main
+from cassie_dash.learn.checkpoint import load_checkpoint
+from cassie_dash.learn.config import PPOConfig, config_from_dict, config_to_dict
+from cassie_dash.tasks.manager import TermWeight
+from cassie_dash.tasks.run import RunTaskConfig
+
+TINY = ["--threads", "1", "--no-progress"]
+ITERATION = 4 * 24  # samples of one iteration: 4 worlds x 24 steps
+
+
+def _config(path: Path) -> dict:
+    return json.loads(load_checkpoint(path)["config_json"])
+
+
+def test_config_round_trips_through_its_dict() -> None:
+    """What a checkpoint records rebuilds the same typed config: nested dataclasses, the
+    dict of reward weights, tuples, optionals."""
+    weights = RunTaskConfig().weights | {"forward_speed": TermWeight(weight=1.6, scale=4.0)}
+    cfg = RunTaskConfig(fall_penalty=3.0, speed_range=(0.5, 4.0), weights=weights)
+    cfg = replace(cfg, push=replace(cfg.push, speed=0.5, interval_s=(3.0, 7.0)))
+    back, missing, unknown = config_from_dict(RunTaskConfig, config_to_dict(cfg))
+    assert back == cfg
+    assert (missing, unknown) == ([], [])
+    ppo = PPOConfig(std_range=(0.1, 0.15), learning_rate=5e-5, critic_rnn_hidden_dim=0)
+    assert config_from_dict(PPOConfig, config_to_dict(ppo))[0] == ppo
+
+
+def test_config_from_dict_names_what_is_missing_and_dropped() -> None:
+    data = config_to_dict(RunTaskConfig(kappa=50.0))
+    del data["stop_prob"], data["randomization"]["load_prob"]
+    data["retired_knob"] = 1.0
+    back, missing, unknown = config_from_dict(RunTaskConfig, data)
+    assert back.kappa == 50.0 and back.stop_prob == RunTaskConfig().stop_prob
+    assert sorted(missing) == ["randomization.load_prob", "stop_prob"]
+    assert unknown == ["retired_knob"]
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory) -> Path:
+    """One iteration of a run with settings away from every default."""
+    out = tmp_path_factory.mktemp("resume") / "first"
+    argv = ["train", "run", *TINY, "--out", str(out), "--envs", "4", "--seed", "2"]
+    argv += ["--samples", str(ITERATION), "--task.fall-penalty", "3", "--task.kappa", "50"]
+    argv += ["--ppo.learning-rate", "1e-4", "--task.weights.forward-speed.scale", "2.5"]
+    assert main(argv) == 0
+    return out / "latest.pt"
+
+
+def test_resume_continues_with_the_checkpoints_settings(trained, tmp_path, capsys) -> None:
+    """`--resume` alone goes on with the task, PPO settings, worlds and seed the checkpoint was
+    trained with (before, every one of them fell back to today's defaults without a word)."""
+    capsys.readouterr()
+    out = tmp_path / "again"
+    argv = ["train", "run", *TINY, "--out", str(out), "--resume", str(trained)]
+    assert main([*argv, "--samples", str(2 * ITERATION)]) == 0
+    said = capsys.readouterr().out
+    assert "with the settings it was trained with" in said
+    assert f"samples: {ITERATION} -> {2 * ITERATION}" in said
+    first, then = _config(trained), _config(out / "latest.pt")
+    assert load_checkpoint(out / "latest.pt")["iteration"] == 2
+    for group in ("env", "ppo"):
+        assert then[group] == first[group]
+    assert then["env"]["fall_penalty"] == 3.0 and then["env"]["num_envs"] == 4
+    assert then["env"]["weights"]["forward_speed"]["scale"] == 2.5
+    assert then["ppo"]["learning_rate"] == 1e-4 and then["ppo"]["seed"] == 2
+
+
+def test_a_flag_on_resume_changes_only_what_it_names(trained, tmp_path, capsys) -> None:
+    capsys.readouterr()
+    out = tmp_path / "changed"
+    argv = ["train", "run", *TINY, "--out", str(out), "--resume", str(trained)]
+    argv += ["--samples", str(2 * ITERATION), "--task.fall-penalty", "5", "--seed", "7"]
+    assert main(argv) == 0
+    said = capsys.readouterr().out
+    assert "task.fall_penalty: 3.0 -> 5.0" in said and "seed: 2 -> 7" in said
+    then = _config(out / "latest.pt")
+    assert then["env"]["fall_penalty"] == 5.0 and then["env"]["seed"] == 7
+    assert then["env"]["kappa"] == 50.0 and then["ppo"]["learning_rate"] == 1e-4
+
+
+@pytest.mark.parametrize(
+    ("command", "resume", "msg"),
+    [
+        ("stand", None, "trained on task 'run'; use `train run`"),
+        ("run", "missing.pt", "no such checkpoint file"),
+    ],
+)
+def test_a_resume_that_cannot_continue_is_refused(
+    trained, tmp_path, capsys, command: str, resume: str | None, msg: str
+) -> None:
+    """A checkpoint of the other task, or none at all: exit 2 with why, before a world is built
+    or a run folder made."""
+    out = tmp_path / "refused"
+    path = str(tmp_path / resume) if resume else str(trained)
+    assert main(["train", command, *TINY, "--out", str(out), "--resume", path]) == 2
+    assert msg in capsys.readouterr().out
+    assert not out.exists()
