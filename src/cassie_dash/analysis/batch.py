@@ -46,11 +46,16 @@ class FixedStartRun(RunTask):
         self._update_swing()
 
 
-def measurement_env(n: int, physics_dt: float, nthread: int, hold: int = 1) -> FixedStartRun:
-    """A deterministic fixed-start env of n worlds recording `hold` times per policy step."""
+def measurement_env(
+    n: int, physics_dt: float, nthread: int, hold: int = 1, policy: Any = None
+) -> FixedStartRun:
+    """A deterministic fixed-start env of n worlds recording `hold` times per policy step, with
+    the PD interface `policy` was trained with."""
     sub = substeps_for(physics_dt, hold)
+    policies = [policy] if policy is not None else []
+    model = ModelConfig(physics_dt)
     return FixedStartRun(
-        eval_config(n, nthread=nthread, substeps=sub, model=ModelConfig(physics_dt))
+        eval_config(n, nthread=nthread, substeps=sub, model=model, policies=policies)
     )
 
 

@@ -72,7 +72,14 @@ def evaluate_run(
     rc = replace(randomization or RandomizationConfig(), enabled=dr)
     env = RunTask(
         eval_config(
-            n, dr=dr, seed=seed, nthread=nthread, substeps=substeps, model=model, randomization=rc
+            n,
+            dr=dr,
+            seed=seed,
+            policies=[policy],
+            nthread=nthread,
+            substeps=substeps,
+            model=model,
+            randomization=rc,
         )
     )
     ratio, freq = schedule(cmd)

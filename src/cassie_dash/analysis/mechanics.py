@@ -115,7 +115,7 @@ def chunk_mechanics(
     on_step=None,
 ) -> dict[str, np.ndarray]:
     """Simulate one batch of (speed, ratio, freq) worlds and measure their mechanics."""
-    env = measurement_env(len(speed), cfg.physics_dt, cfg.nthread, cfg.hold)
+    env = measurement_env(len(speed), cfg.physics_dt, cfg.nthread, cfg.hold, policy)
     v = torch.as_tensor(speed, dtype=torch.float32)
     ramp = torch.full_like(v, float(cfg.ramp * cfg.hold))
     steps = (cfg.settle + cfg.window) * cfg.hold

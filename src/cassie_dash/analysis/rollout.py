@@ -7,13 +7,14 @@ records are masked by `alive`).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
-from typing import Protocol
+from typing import Any, Protocol
 
 import torch
 from rich.progress import Progress
 
+from cassie_dash.learn.interface import check_pd, policy_model
 from cassie_dash.model.constants import TOTAL_MASS
 from cassie_dash.sim.randomize import RandomizationConfig
 from cassie_dash.tasks.env import ACTION_CLIP_MAX, NoiseConfig
@@ -50,9 +51,12 @@ class Trace:
         return int(self.base_pos.shape[0])
 
 
-def eval_config(n: int, dr: bool = False, seed: int = 0, **overrides) -> RunTaskConfig:
+def eval_config(
+    n: int, dr: bool = False, seed: int = 0, policies: Sequence[Any] = (), **overrides
+) -> RunTaskConfig:
     """A running-task config for measurement: no noise, no curriculum, no time limit;
-    randomization only if `dr`; the widest action clip (the policy applies its own)."""
+    randomization only if `dr`; the widest action clip (the policy applies its own); the PD
+    interface of `policies` (`policy_model`)."""
     cfg = RunTaskConfig(
         num_envs=n,
         seed=seed,
@@ -63,7 +67,8 @@ def eval_config(n: int, dr: bool = False, seed: int = 0, **overrides) -> RunTask
         randomization=RandomizationConfig(enabled=dr),
         noise=NoiseConfig(enabled=dr),
     )
-    return replace(cfg, **overrides)
+    cfg = replace(cfg, **overrides)
+    return replace(cfg, model=policy_model(policies, cfg.model)) if policies else cfg
 
 
 def rollout(
@@ -81,6 +86,7 @@ def rollout(
 
     The speed command ramps linearly from 0 to `speed` over `ramp_s` seconds (or follows
     `speed_fn(step)` if given); ratio and freq stay fixed."""
+    check_pd(policy, env.cfg.model)
     n = env.num_envs
     env.auto_reset = False
     env.set_commands(speed * 0 if ramp_s > 0 else speed, ratio, freq)

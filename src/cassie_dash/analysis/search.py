@@ -204,7 +204,7 @@ def chunk_costs(
 ) -> dict[str, np.ndarray]:
     """Simulate one chunk of combinations as one batch and return its raw costs."""
     n = len(speed)
-    env = measurement_env(n, cfg.physics_dt, cfg.nthread)
+    env = measurement_env(n, cfg.physics_dt, cfg.nthread, policy=policy)
     v = torch.as_tensor(speed, dtype=torch.float32)
     s = torch.as_tensor(settle, dtype=torch.long)
     ramp = torch.round(s.float() * cfg.ramp_frac)

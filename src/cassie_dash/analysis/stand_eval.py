@@ -9,10 +9,12 @@ One world per trial, batched; deterministic policy, randomization off unless `dr
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Any
 
 import torch
 
 from cassie_dash.analysis.rollout import ActorPolicy
+from cassie_dash.learn.interface import policy_model
 from cassie_dash.sim.randomize import RandomizationConfig
 from cassie_dash.tasks.env import ACTION_CLIP_MAX, NoiseConfig
 from cassie_dash.tasks.stand import StandTask, StandTaskConfig
@@ -32,9 +34,11 @@ class StandCriteria:
     """Vertical force for a foot to count as planted [N]."""
 
 
-def _cfg(n: int, dr: bool, seed: int) -> StandTaskConfig:
+def _cfg(n: int, dr: bool, seed: int, policy: Any = None) -> StandTaskConfig:
+    base = StandTaskConfig()
     return replace(
-        StandTaskConfig(),
+        base,
+        model=policy_model([policy] if policy is not None else [], base.model),
         num_envs=n,
         seed=seed,
         episode_steps=10_000_000,
@@ -57,7 +61,7 @@ def run_stand_trials(
     `reached_at` <= reach_s on, static for > 95 % of `hold_s`, and no fall) and `reached_at`
     (the earliest such time [s], inf if none)."""
     n = int(qpos.shape[0])
-    env = StandTask(_cfg(n, dr, seed))
+    env = StandTask(_cfg(n, dr, seed, policy))
     env.auto_reset = False
     env.reset()
     q = qpos.clone()

@@ -311,7 +311,7 @@ def _step_in_place(policy: Any, cfg: PhaseConfig, freq: float | None, progress: 
     from cassie_dash.gait.schedule import HandTuned
     from cassie_dash.tasks.run import RunTask
 
-    env = RunTask(eval_config(cfg.worlds, seed=cfg.seed, nthread=cfg.nthread))
+    env = RunTask(eval_config(cfg.worlds, seed=cfg.seed, policies=[policy], nthread=cfg.nthread))
     speed = torch.zeros(cfg.worlds)
     ratio, f = HandTuned()(speed)
     f = f if freq is None else torch.full_like(f, freq)

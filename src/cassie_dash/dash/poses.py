@@ -79,7 +79,7 @@ def collect_poses(
 
     cmd = torch.tensor(cfg.commands, dtype=torch.float32).repeat_interleave(cfg.repeats)
     n = int(cmd.numel())
-    env = RunTask(eval_config(n, dr=cfg.dr, seed=cfg.seed, nthread=cfg.nthread))
+    env = RunTask(eval_config(n, cfg.dr, cfg.seed, policies=[policy], nthread=cfg.nthread))
     env.auto_reset = False
     ratio, freq = HandTuned()(cmd.clamp(min=0.0))
     if cfg.stop_freq is not None:

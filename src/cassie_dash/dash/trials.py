@@ -35,16 +35,24 @@ RUN_OBS_DIM, STAND_OBS_DIM = 40, 35
 
 
 def make_dash_env(
-    n: int, dr: bool = False, seed: int = 0, nthread: int = 2, **overrides: Any
+    n: int,
+    dr: bool = False,
+    seed: int = 0,
+    nthread: int = 2,
+    policies: Sequence[Any] = (),
+    **overrides: Any,
 ) -> Any:
-    """The evaluation running task for `n` trials, 2 kHz physics, auto-reset off; `overrides`:
-    RunTaskConfig fields (e.g. one randomization knob held at nominal, for a study)."""
+    """The evaluation running task for `n` trials, 2 kHz physics, auto-reset off, the PD
+    interface the `policies` were trained with; `overrides`: RunTaskConfig fields (e.g. one
+    randomization knob held at nominal, for a study)."""
     from cassie_dash.analysis.rollout import eval_config
+    from cassie_dash.learn.interface import policy_model
     from cassie_dash.model.mjcf import ModelConfig
     from cassie_dash.tasks.run import RunTask
 
     cfg = eval_config(n, dr=dr, seed=seed, nthread=nthread, **overrides)
-    env = RunTask(replace(cfg, substeps=50, model=ModelConfig(timestep=0.0005)))
+    model = policy_model(policies, ModelConfig(timestep=0.0005))
+    env = RunTask(replace(cfg, substeps=50, model=model))
     env.auto_reset = False
     return env
 
@@ -117,7 +125,9 @@ def run_trials(
     if not 1 <= trials <= 10_000:
         raise ValueError(f"trials={trials}: allowed range [1, 10000]")
     cfg = cfg or DashConfig()
-    env = make_dash_env(trials, dr=dr, seed=seed, nthread=nthread, **(env_overrides or {}))
+    policies = [run_policy, stand_policy]
+    overrides = env_overrides or {}
+    env = make_dash_env(trials, dr=dr, seed=seed, nthread=nthread, policies=policies, **overrides)
     ctrl = DashController(
         env, run_policy, stand_policy, phases, cfg, strategies=strategies,
         place_start=place_start, record_world=record_world, speeds=speeds,

@@ -96,7 +96,8 @@ class ModelConfig:
     kd: tuple[float, ...] = field(default_factory=lambda: tuple(C.KD.tolist()))
     """PD damping per motor, joint side [N m s/rad], MOTOR_NAMES order. Each in [0, 1e4]."""
     neutral: tuple[float, ...] = field(default_factory=lambda: tuple(C.NEUTRAL.tolist()))
-    """Motor targets [rad] stored as the ``home`` keyframe ctrl; each inside its joint range."""
+    """Motor targets at zero action [rad] (the task adds the policy's action to them; the
+    ``home`` keyframe ctrl); each inside its joint range."""
     delay_steps: int = 0
     """Delay of the PD target in physics steps (0: none). Range 0..100."""
     gravity: float = 9.81

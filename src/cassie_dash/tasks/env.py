@@ -21,7 +21,7 @@ import torch
 from tensordict import TensorDict
 
 from cassie_dash.checks import check_ranges
-from cassie_dash.model.constants import NEUTRAL, NOMINAL_QPOS
+from cassie_dash.model.constants import NOMINAL_QPOS
 from cassie_dash.model.mjcf import ModelConfig
 from cassie_dash.sim.backend import SimBackend, SimState
 from cassie_dash.sim.randomize import RandomizationConfig, sample_params
@@ -133,7 +133,7 @@ class CassieEnv:
         n = self.num_envs
         self.idx = SensorIndex.default(self.device)
         dev = self.device
-        self.neutral = torch.tensor(NEUTRAL, dtype=torch.float32, device=dev)
+        self.neutral = torch.tensor(cfg.model.neutral, dtype=torch.float32, device=dev)
         self.nominal_qpos = torch.tensor(NOMINAL_QPOS, dtype=torch.float32, device=dev)
         self.episode_length_buf = torch.zeros(n, dtype=torch.long, device=dev)
         self.action = torch.zeros(n, 10, device=dev)

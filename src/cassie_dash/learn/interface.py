@@ -1,0 +1,57 @@
+"""The PD interface of a policy: the model fields that turn its action into torque.
+
+A policy's action is an offset of PD targets from the targets at zero action, under the PD
+gains it was trained with; under other gains or another zero the same weights are another
+controller. Training checkpoints and policy folders record the task config, model included;
+evaluation, the search, the mechanics and the dash build their worlds with the recorded
+interface (`policy_model`) and refuse an env that has another (`check_pd`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import replace
+from typing import Any
+
+from cassie_dash.model.mjcf import ModelConfig
+
+PD_INTERFACE = ("kp", "kd", "neutral")
+"""The model fields that turn a policy's action into torque (PD gains and the targets at zero
+action): a policy runs on the ones it was trained with."""
+
+
+def trained_pd(policy: Any) -> dict[str, tuple[float, ...]]:
+    """The PD interface a policy (``.meta``, or a wrapper's ``.policy.meta``) was trained with,
+    as recorded in its training config; empty if not recorded."""
+    meta = getattr(policy, "meta", None)
+    if meta is None and hasattr(policy, "policy"):
+        return trained_pd(policy.policy)
+    config = (meta or {}).get("config") or {}
+    model = (config.get("env") or {}).get("model") or {}
+    return {k: tuple(float(x) for x in model[k]) for k in PD_INTERFACE if k in model}
+
+
+def policy_model(policies: Sequence[Any], model: ModelConfig | None = None) -> ModelConfig:
+    """`model` (default: 2 kHz) with the PD interface (gains, targets at zero action) the
+    `policies` were trained with: an action means a PD-target offset under those gains, so
+    under others it is another controller. Policies trained on different ones cannot share a
+    world (ValueError)."""
+    pd: dict[str, tuple[float, ...]] = {}
+    for p in policies:
+        for k, v in trained_pd(p).items():
+            if pd.setdefault(k, v) != v:
+                raise ValueError(
+                    f"the policies were trained with different model.{k} ({list(pd[k])} and "
+                    f"{list(v)}); one world has one set"
+                )
+    return replace(model or ModelConfig(), **pd)
+
+
+def check_pd(policy: Any, model: ModelConfig) -> None:
+    """Refuse to run `policy` on a model whose PD interface differs from its training's."""
+    for k, v in trained_pd(policy).items():
+        if tuple(getattr(model, k)) != v:
+            raise ValueError(
+                f"the policy was trained with model.{k}={list(v)}, the env has "
+                f"{list(getattr(model, k))}: build the env with learn.interface.policy_model"
+            )
