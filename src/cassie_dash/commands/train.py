@@ -304,8 +304,8 @@ class BenchTrainArgs:
     """Few iterations."""
     json: bool = False
     """Print one JSON object as the last line."""
-    envs: int = 64
-    """Parallel worlds."""
+    envs: int = TrainRunArgs.envs
+    """Parallel worlds (default: `train run`'s)."""
 
     def __post_init__(self) -> None:
         check_ranges("bench train", {"envs": (self.envs, 1, 1_000_000)})
