@@ -321,6 +321,46 @@ def test_bench_train_reports_rates() -> None:
     assert out["env_random_samples_per_s"] > out["train_samples_per_s"]
 
 
+def test_bench_train_times_collection_threads_side_by_side() -> None:
+    out = bench_train(lambda: ReachEnv(), small_ppo(), iterations=1, ab_collect_threads=True)
+    assert out["collect_1_thread_iteration_s"] > 0
+    assert out["collect_update_threads_iteration_s"] > 0
+    assert out["collect_1_thread_speedup"] == pytest.approx(
+        out["collect_update_threads_iteration_s"] / out["collect_1_thread_iteration_s"]
+    )
+
+
+@pytest.mark.parametrize(("collect", "want"), [(1, 1), (0, 2)])
+def test_collection_runs_on_its_own_torch_threads(tmp_path: Path, collect: int, want: int) -> None:
+    """`collect_threads` holds while the rollout is collected; the update gets `num_threads`
+    back (and keeps it after the iteration)."""
+    env = ReachEnv()
+    seen: dict[str, int] = {}
+    step = env.step
+
+    def spy(actions):
+        seen["collect"] = torch.get_num_threads()
+        return step(actions)
+
+    env.step = spy  # type: ignore[method-assign]
+    cfg = train_cfg(tmp_path, 10**6, num_threads=2, collect_threads=collect)
+    runner = Runner(env, small_ppo(), cfg)
+    update = runner.alg.update
+
+    def spy_update(*a, **k):
+        seen["update"] = torch.get_num_threads()
+        return update(*a, **k)
+
+    runner.alg.update = spy_update  # type: ignore[method-assign]
+    before = torch.get_num_threads()
+    try:
+        runner.train_iteration()
+        assert seen == {"collect": want, "update": 2}
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)
+
+
 def test_std_parameter_is_projected_into_its_range(tmp_path: Path) -> None:
     # rsl_rl clamps the std in the forward pass only: a parameter below the floor would get
     # no gradient and stay frozen; the update projects it back onto the bound

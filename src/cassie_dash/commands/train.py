@@ -64,6 +64,9 @@ class _TrainArgs:
     """Seed of the task and of the learner."""
     threads: int = 2
     """Simulator threads and torch threads."""
+    collect_threads: int = 1
+    """Torch threads while collecting rollouts (0: --threads); 1 keeps idle OpenMP workers off
+    the simulator's cores (BENCHMARKS.md)."""
     overwrite: bool = False
     """Allow a fresh run into an existing run folder."""
     backend: Literal["cpu", "warp"] = "cpu"
@@ -80,6 +83,7 @@ class _TrainArgs:
     def __post_init__(self) -> None:
         """Reject bad values at parse time, before a run folder is touched."""
         checks = {"envs": (self.envs, 1, 1_000_000), "threads": (self.threads, 1, 1024)}
+        checks["collect_threads"] = (self.collect_threads, 0, 1024)
         checks["samples"] = (self.samples, 1, 10**13)
         if self.max_seconds is not None:
             checks["max_seconds"] = (self.max_seconds, 0.0, 1e9)
@@ -166,6 +170,7 @@ def _train(name: str, args: TrainRunArgs | TrainStandArgs) -> int:
         resume=args.resume,
         overwrite=args.overwrite,
         num_threads=args.threads,
+        collect_threads=args.collect_threads,
         device=args.device,
         progress=args.progress,
     )
@@ -306,9 +311,17 @@ class BenchTrainArgs:
     """Print one JSON object as the last line."""
     envs: int = TrainRunArgs.envs
     """Parallel worlds (default: `train run`'s)."""
+    iterations: int | None = None
+    """Timed iterations per mode (default: 3 with --quick, else 10)."""
+    ab_collect_threads: bool = False
+    """Also time iterations alternating 1 torch thread in collection (the default) against
+    the update's count, side by side (`collect_1_thread_speedup`)."""
 
     def __post_init__(self) -> None:
-        check_ranges("bench train", {"envs": (self.envs, 1, 1_000_000)})
+        checks = {"envs": (self.envs, 1, 1_000_000)}
+        if self.iterations is not None:
+            checks["iterations"] = (self.iterations, 1, 100_000)
+        check_ranges("bench train", checks)
 
 
 @command("bench train")
@@ -320,7 +333,12 @@ def bench_train_cmd(argv: list[str], prog: str) -> int:
         cfg = RunTaskConfig(num_envs=args.envs, substeps=TRAIN_SUBSTEPS, model=training_model())
         return registry.make("run", cfg)
 
-    row = bench_train(make_env, campaign_ppo(), iterations=3 if args.quick else 10)
+    row = bench_train(
+        make_env,
+        campaign_ppo(),
+        iterations=args.iterations or (3 if args.quick else 10),
+        ab_collect_threads=args.ab_collect_threads,
+    )
     flat = {k: (round(v, 4) if isinstance(v, float) else v) for k, v in row.items()}
     _table([flat])
     if args.json:

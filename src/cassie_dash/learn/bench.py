@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import tempfile
 from collections.abc import Callable
+from dataclasses import replace
+from statistics import median
 from time import perf_counter
 from typing import Any
 
@@ -20,6 +22,7 @@ def bench_train(
     iterations: int = 5,
     warmup: int = 1,
     seed: int = 0,
+    ab_collect_threads: bool = False,
 ) -> dict[str, Any]:
     """Measure one env three ways in the same process.
 
@@ -33,6 +36,9 @@ def bench_train(
         iterations: Timed iterations per mode (each ``num_steps_per_env`` steps).
         warmup: Untimed training iterations first.
         seed: Seed of the random-action generator.
+        ab_collect_threads: Also time iterations alternating between one torch thread while
+            collecting (``TrainConfig.collect_threads=1``) and the update's count (0), on the
+            same runner and worlds, so both see the same host.
 
     Returns:
         Flat dict: samples/s per mode, per-iteration seconds of env step / policy inference /
@@ -43,6 +49,7 @@ def bench_train(
     with tempfile.TemporaryDirectory() as tmp:
         runner = Runner(env, cfg, TrainConfig(num_envs=env.num_envs, out_dir=tmp, progress=False))
     n, steps = env.num_envs, cfg.num_steps_per_env
+    update_threads = torch.get_num_threads()
     per_iter = n * steps
     runner.alg.train_mode()
     for _ in range(warmup):
@@ -57,7 +64,11 @@ def bench_train(
             totals[k] += timing[k]
     train_s = perf_counter() - t0
 
-    # env + deterministic inference, no storage/update
+    ab = _ab_collect_threads(runner, iterations) if ab_collect_threads else {}
+
+    # env + deterministic inference, no storage/update (threads as in collection)
+    if runner.train_cfg.collect_threads > 0:
+        torch.set_num_threads(runner.train_cfg.collect_threads)
     actor = runner.alg.get_policy()
     actor.reset()
     obs = env.get_observations().to(runner.device)
@@ -91,7 +102,8 @@ def bench_train(
         "num_envs": n,
         "num_steps_per_env": steps,
         "iterations": iterations,
-        "torch_threads": torch.get_num_threads(),
+        "torch_threads": update_threads,
+        "collect_threads": runner.train_cfg.collect_threads,
         "train_samples_per_s": samples / train_s,
         "env_policy_samples_per_s": samples / (inf_env_s + inf_pol_s),
         "env_random_samples_per_s": samples / rnd_env_s,
@@ -103,4 +115,25 @@ def bench_train(
         "inference_env_step_s": inf_env_s / iterations,
         "inference_policy_s": inf_pol_s / iterations,
         "random_env_step_s": rnd_env_s / iterations,
+        **ab,
+    }
+
+
+def _ab_collect_threads(runner: Runner, iterations: int) -> dict[str, float]:
+    """Median iteration time with 1 torch thread in collection vs the update's count,
+    alternating iteration by iteration."""
+    times: dict[int, list[float]] = {1: [], 0: []}
+    base = runner.train_cfg
+    for i in range(2 * iterations):
+        k = 1 if i % 2 == 0 else 0
+        runner.train_cfg = replace(base, collect_threads=k)
+        t = perf_counter()
+        runner.train_iteration()
+        times[k].append(perf_counter() - t)
+    runner.train_cfg = base
+    one, same = median(times[1]), median(times[0])
+    return {
+        "collect_1_thread_iteration_s": one,
+        "collect_update_threads_iteration_s": same,
+        "collect_1_thread_speedup": same / one,
     }

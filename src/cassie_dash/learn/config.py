@@ -181,6 +181,11 @@ class TrainConfig:
     """Torch device of the learner."""
     num_threads: int = 0
     """``torch.set_num_threads`` for the learner; 0 leaves torch's default."""
+    collect_threads: int = 1
+    """Torch threads while collecting a rollout (0: as the update). Inference of one step is
+    small, and idle OpenMP workers spin on the cores the simulator's threads need: 1 thread
+    there makes an iteration ~8 % shorter on 2 cores (BENCHMARKS.md); the update keeps
+    ``num_threads``. (Evaluation rollouts, with less torch work per step, showed no gain.)"""
     init_at_random_ep_len: bool = False
     """At a fresh start, randomize ``env.episode_length_buf`` (seeded) to desync time-outs."""
     check_for_nan: bool = True

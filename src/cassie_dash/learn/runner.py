@@ -80,6 +80,7 @@ class Runner:
         self.device = self.train_cfg.device
         if self.train_cfg.num_threads > 0:
             torch.set_num_threads(self.train_cfg.num_threads)
+        self._update_threads = torch.get_num_threads()
         seed_everything(self.ppo_cfg.seed)
 
         self.rsl_cfg = to_rsl_rl(self.ppo_cfg)
@@ -130,6 +131,8 @@ class Runner:
         nan_check = self.train_cfg.check_for_nan
         t0 = perf_counter()
         env_s = 0.0
+        if self.train_cfg.collect_threads > 0:
+            torch.set_num_threads(self.train_cfg.collect_threads)
         with torch.inference_mode():
             for _ in range(self.ppo_cfg.num_steps_per_env):
                 actions = alg.act(obs)
@@ -145,9 +148,11 @@ class Runner:
                     alg.storage.clear()
                     alg.transition.clear()
                     self._obs = obs
+                    torch.set_num_threads(self._update_threads)
                     return None
             t1 = perf_counter()
             alg.compute_returns(obs)
+        torch.set_num_threads(self._update_threads)
         losses = alg.update()
         t2 = perf_counter()
         self._obs = obs
