@@ -10,7 +10,7 @@ import torch
 from cassie_dash.analysis.rollout import eval_config, rollout
 from cassie_dash.dash.trials import make_dash_env
 from cassie_dash.learn.config import config_to_dict
-from cassie_dash.learn.interface import check_pd, policy_model, trained_pd
+from cassie_dash.learn.interface import check_interface, policy_model, trained_pd
 from cassie_dash.model import constants as C
 from cassie_dash.model.mjcf import ModelConfig
 from cassie_dash.tasks.run import RunTask, RunTaskConfig
@@ -22,8 +22,9 @@ NEUTRAL = tuple(float(q) + (0.1 if i in (2, 7) else 0.0) for i, q in enumerate(C
 class StubPolicy:
     """Zero actions; `meta` as a policy folder or checkpoint records it."""
 
-    def __init__(self, model: ModelConfig | None) -> None:
-        env = config_to_dict(RunTaskConfig(model=model)) if model is not None else None
+    def __init__(self, model: ModelConfig | None, substeps: int = 50) -> None:
+        cfg = RunTaskConfig(model=model, substeps=substeps) if model is not None else None
+        env = config_to_dict(cfg) if cfg is not None else None
         self.meta = {"config": {"env": env}} if env is not None else {}
 
     def reset(self, mask: torch.Tensor | None = None) -> None:
@@ -61,12 +62,12 @@ def test_policies_trained_on_different_gains_cannot_share_a_world() -> None:
 def test_a_policy_on_another_interface_is_refused() -> None:
     custom = StubPolicy(ModelConfig(kp=KP))
     with pytest.raises(ValueError, match=r"trained with model.kp=\[120.0"):
-        check_pd(custom, ModelConfig())
+        check_interface(custom, RunTaskConfig())
     env = RunTask(eval_config(2, nthread=1))
     v = torch.zeros(2)
     with pytest.raises(ValueError, match="model.kp"):
         rollout(custom, env, v, v + 0.4, v + 1.25, steps=1)
-    check_pd(custom, ModelConfig(kp=KP))  # its own: no complaint
+    check_interface(custom, RunTaskConfig(model=ModelConfig(kp=KP)))  # its own: no complaint
 
 
 def test_the_task_adds_actions_to_the_models_neutral_targets() -> None:
@@ -80,3 +81,19 @@ def test_the_task_adds_actions_to_the_models_neutral_targets() -> None:
     env.reset()
     env.step(torch.zeros(2, 10))
     assert torch.allclose(sent[-1], torch.tensor(NEUTRAL).expand(2, 10))
+
+
+def test_a_policy_acts_at_the_step_it_was_trained_at() -> None:
+    """Training physics differs (12 x 25/12 ms) but the policy step is the same 25 ms: fine.
+    A policy trained at 50 ms is refused at 25 ms, and a wrapper that holds each action for
+    two 12.5 ms env steps acts at 25 ms."""
+    trained = StubPolicy(ModelConfig(timestep=0.025 / 12), substeps=12)
+    check_interface(trained, eval_config(1))
+    slow = StubPolicy(ModelConfig(timestep=0.001), substeps=50)
+    with pytest.raises(ValueError, match="policy step of 0.05 s, this env acts every 0.025 s"):
+        check_interface(slow, eval_config(1))
+    held = Held(trained)
+    held.hold = 2
+    check_interface(held, eval_config(1, substeps=25))
+    with pytest.raises(ValueError, match="acts every 0.0125 s"):
+        check_interface(Held(trained), eval_config(1, substeps=25))

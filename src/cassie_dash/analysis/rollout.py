@@ -14,7 +14,7 @@ from typing import Any, Protocol
 import torch
 from rich.progress import Progress
 
-from cassie_dash.learn.interface import check_pd, policy_model
+from cassie_dash.learn.interface import check_interface, policy_model
 from cassie_dash.model.constants import TOTAL_MASS
 from cassie_dash.sim.randomize import RandomizationConfig
 from cassie_dash.tasks.env import ACTION_CLIP_MAX, NoiseConfig
@@ -86,7 +86,7 @@ def rollout(
 
     The speed command ramps linearly from 0 to `speed` over `ramp_s` seconds (or follows
     `speed_fn(step)` if given); ratio and freq stay fixed."""
-    check_pd(policy, env.cfg.model)
+    check_interface(policy, env.cfg)
     n = env.num_envs
     env.auto_reset = False
     env.set_commands(speed * 0 if ramp_s > 0 else speed, ratio, freq)

@@ -44,7 +44,7 @@ from cassie_dash.dash.config import (
 from cassie_dash.dash.outcome import DashOutcome, DashRecord
 from cassie_dash.dash.phases import GaitPhases
 from cassie_dash.gait.schedule import FREQ_RANGE, GaitSchedule, resolve
-from cassie_dash.learn.interface import check_pd
+from cassie_dash.learn.interface import check_interface
 from cassie_dash.model.geometry import FOOT_REACH
 
 RUN, STAND = 0, 1
@@ -110,10 +110,9 @@ class DashController:
                 replace(cfg, speed=float(v))
             cfg = replace(cfg, speed=float(min(speeds)))  # the time-out of the slowest
         self.speed = torch.tensor(speeds if speeds is not None else [cfg.speed] * n).float()
-        model = getattr(getattr(env, "cfg", None), "model", None)
-        if model is not None:  # each policy on the PD interface it was trained with
+        if hasattr(getattr(env, "cfg", None), "model"):  # each policy as it was trained
             for policy in (run_policy, stand_policy):
-                check_pd(policy, model)
+                check_interface(policy, env.cfg)
         self.env, self.run_policy, self.stand_policy = env, run_policy, stand_policy
         self.cfg, self.phases = cfg, phases
         self.schedule = schedule or resolve(cfg.schedule)

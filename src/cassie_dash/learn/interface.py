@@ -4,7 +4,8 @@ A policy's action is an offset of PD targets from the targets at zero action, un
 gains it was trained with; under other gains or another zero the same weights are another
 controller. Training checkpoints and policy folders record the task config, model included;
 evaluation, the search, the mechanics and the dash build their worlds with the recorded
-interface (`policy_model`) and refuse an env that has another (`check_pd`).
+interface (`policy_model`) and refuse an env that has another, or another policy step
+(`check_interface`).
 """
 
 from __future__ import annotations
@@ -47,11 +48,31 @@ def policy_model(policies: Sequence[Any], model: ModelConfig | None = None) -> M
     return replace(model or ModelConfig(), **pd)
 
 
-def check_pd(policy: Any, model: ModelConfig) -> None:
-    """Refuse to run `policy` on a model whose PD interface differs from its training's."""
+def trained_policy_dt(policy: Any) -> float | None:
+    """The policy step [s] a policy was trained at (substeps x physics step), if recorded."""
+    meta = getattr(policy, "meta", None)
+    if meta is None and hasattr(policy, "policy"):
+        return trained_policy_dt(policy.policy)
+    env = ((meta or {}).get("config") or {}).get("env") or {}
+    step = (env.get("model") or {}).get("timestep")
+    return None if "substeps" not in env or step is None else float(env["substeps"]) * step
+
+
+def check_interface(policy: Any, cfg: Any) -> None:
+    """Refuse to run `policy` in an env (`cfg`: its EnvConfig) whose PD interface or policy
+    step differs from its training's (a wrapper that repeats each action `hold` env steps,
+    as the mechanics' HoldPolicy, acts every `hold` steps)."""
+    model = cfg.model
     for k, v in trained_pd(policy).items():
         if tuple(getattr(model, k)) != v:
             raise ValueError(
                 f"the policy was trained with model.{k}={list(v)}, the env has "
                 f"{list(getattr(model, k))}: build the env with learn.interface.policy_model"
             )
+    trained = trained_policy_dt(policy)
+    acts = cfg.substeps * model.timestep * getattr(policy, "hold", 1)
+    if trained is not None and abs(trained - acts) > 1e-9:
+        raise ValueError(
+            f"the policy was trained at a policy step of {trained:g} s, this env acts every "
+            f"{acts:g} s (substeps x model.timestep)"
+        )
