@@ -89,6 +89,15 @@ def test_a_flag_on_resume_changes_only_what_it_names(trained, tmp_path, capsys) 
     assert then["env"]["kappa"] == 50.0 and then["ppo"]["learning_rate"] == 1e-4
 
 
+def test_a_resume_at_its_budget_says_so(trained, tmp_path, capsys) -> None:
+    """The budget is the checkpoint's by default: a resume at it trains nothing and says why."""
+    capsys.readouterr()
+    out = tmp_path / "done"
+    assert main(["train", "run", *TINY, "--out", str(out), "--resume", str(trained)]) == 0
+    assert f"its {ITERATION} samples reach the budget of {ITERATION}" in capsys.readouterr().out
+    assert not list(out.glob("model_*.pt"))  # no iteration ran, nothing new saved
+
+
 @pytest.mark.parametrize(
     ("command", "resume", "msg"),
     [

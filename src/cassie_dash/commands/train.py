@@ -217,12 +217,12 @@ def _flag_value(argv: list[str], flag: str) -> str | None:
     return value
 
 
-def resume_defaults(cls: type[A], name: str, path: str) -> tuple[A, list[str]]:
+def resume_defaults(cls: type[A], name: str, path: str) -> tuple[A, list[str], int]:
     """The flags' defaults for resuming ``path``: the task, PPO settings, worlds, seed and sample
     budget it was trained with, so that a resume continues that run and a flag changes only what
     it names (the campaign's resume line needed two dozen flags to say "as before"). Threads,
-    backend, device and the run folder stay this machine's. Returns the defaults and notes on
-    what the checkpoint does not record or no longer applies."""
+    backend, device and the run folder stay this machine's. Returns the defaults, notes on
+    what the checkpoint does not record or no longer applies, and the samples it holds."""
     from cassie_dash.learn.checkpoint import load_checkpoint
 
     data = load_checkpoint(path)
@@ -255,7 +255,7 @@ def resume_defaults(cls: type[A], name: str, path: str) -> tuple[A, list[str]]:
     recorded = [f"task.{k}" for k in missing] + [f"ppo.{k}" for k in missing_ppo]
     notes += [f"{k}: not recorded, today's default {now.get(k, '')}" for k in recorded]
     notes += [f"{k}: no longer a setting, dropped" for k in unknown + unknown_ppo]
-    return defaults, notes
+    return defaults, notes, int(data["samples"])
 
 
 def _flat(cfg: object, prefix: str = "") -> dict[str, object]:
@@ -272,7 +272,7 @@ def _parse(cls: type[A], name: str, argv: list[str], prog: str) -> A | None:
     if path is None or path == "None":
         return tyro.cli(cls, args=argv, prog=prog)
     try:
-        defaults, notes = resume_defaults(cls, name, path)
+        defaults, notes, done = resume_defaults(cls, name, path)
     except (ValueError, FileNotFoundError) as e:
         print(f"train {name}: {e}")
         return None
@@ -285,6 +285,8 @@ def _parse(cls: type[A], name: str, argv: list[str], prog: str) -> A | None:
     lines = [f"resuming {path} with the settings it was trained with"]
     if changed:
         lines += ["changed by flags:", *(f"  {c}" for c in changed)]
+    if args.samples <= done:
+        notes.append(f"its {done} samples reach the budget of {args.samples}: --samples goes on")
     print("\n".join(lines + notes))
     return args
 
