@@ -21,14 +21,18 @@ PD_INTERFACE = ("kp", "kd", "neutral")
 action): a policy runs on the ones it was trained with."""
 
 
-def trained_pd(policy: Any) -> dict[str, tuple[float, ...]]:
-    """The PD interface a policy (``.meta``, or a wrapper's ``.policy.meta``) was trained with,
-    as recorded in its training config; empty if not recorded."""
+def _trained_env(policy: Any) -> dict[str, Any]:
+    """The task config a policy (``.meta``, or a wrapper's ``.policy.meta``) was trained on,
+    as its training config records it; empty if not recorded."""
     meta = getattr(policy, "meta", None)
     if meta is None and hasattr(policy, "policy"):
-        return trained_pd(policy.policy)
-    config = (meta or {}).get("config") or {}
-    model = (config.get("env") or {}).get("model") or {}
+        return _trained_env(policy.policy)
+    return ((meta or {}).get("config") or {}).get("env") or {}
+
+
+def trained_pd(policy: Any) -> dict[str, tuple[float, ...]]:
+    """The PD interface a policy was trained with (empty if not recorded)."""
+    model = _trained_env(policy).get("model") or {}
     return {k: tuple(float(x) for x in model[k]) for k in PD_INTERFACE if k in model}
 
 
@@ -50,10 +54,7 @@ def policy_model(policies: Sequence[Any], model: ModelConfig | None = None) -> M
 
 def trained_policy_dt(policy: Any) -> float | None:
     """The policy step [s] a policy was trained at (substeps x physics step), if recorded."""
-    meta = getattr(policy, "meta", None)
-    if meta is None and hasattr(policy, "policy"):
-        return trained_policy_dt(policy.policy)
-    env = ((meta or {}).get("config") or {}).get("env") or {}
+    env = _trained_env(policy)
     step = (env.get("model") or {}).get("timestep")
     return None if "substeps" not in env or step is None else float(env["substeps"]) * step
 
