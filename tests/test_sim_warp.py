@@ -279,6 +279,12 @@ def test_gpu_script_dry_run(tmp_path) -> None:
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     bench = [line for line in (out / "bench.log").read_text().splitlines() if line.startswith("{")]
     assert [json.loads(line)["what"] for line in bench] == ["sim", "task"]
-    shipped = load_checkpoint(root / "policies/run/checkpoint.pt")["iteration"]
-    assert load_checkpoint(out / "checkpoint.pt")["iteration"] > shipped
-    assert "time budget" in (out / "train.log").read_text()
+    shipped = load_checkpoint(root / "policies/run/checkpoint.pt")
+    trained = load_checkpoint(out / "checkpoint.pt")
+    assert trained["iteration"] > shipped["iteration"]
+    log = (out / "train.log").read_text()
+    assert "time budget" in log and "with the settings it was trained with" in log
+    # it went on with the shipped policy's task, not today's from-scratch defaults
+    was, now = (json.loads(c["config_json"])["env"] for c in (shipped, trained))
+    for key in ("weights", "fall_penalty", "push", "randomization", "action_clip"):
+        assert now[key] == was[key], key
