@@ -7,7 +7,7 @@ records are masked by `alive`).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import Any, Protocol
 
@@ -52,7 +52,11 @@ class Trace:
 
 
 def eval_config(
-    n: int, dr: bool = False, seed: int = 0, policies: Sequence[Any] = (), **overrides
+    n: int,
+    dr: bool = False,
+    seed: int = 0,
+    policies: Sequence[Any] | Mapping[str, Any] = (),
+    **overrides,
 ) -> RunTaskConfig:
     """A running-task config for measurement: no noise, no curriculum, no time limit;
     randomization only if `dr`; the widest action clip (the policy applies its own); the PD

@@ -12,7 +12,7 @@ from __future__ import annotations
 import csv
 import io
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -39,7 +39,7 @@ def make_dash_env(
     dr: bool = False,
     seed: int = 0,
     nthread: int = 2,
-    policies: Sequence[Any] = (),
+    policies: Sequence[Any] | Mapping[str, Any] = (),
     **overrides: Any,
 ) -> Any:
     """The evaluation running task for `n` trials, 2 kHz physics, auto-reset off, the PD
@@ -125,7 +125,7 @@ def run_trials(
     if not 1 <= trials <= 10_000:
         raise ValueError(f"trials={trials}: allowed range [1, 10000]")
     cfg = cfg or DashConfig()
-    policies = [run_policy, stand_policy]
+    policies = {"running policy": run_policy, "standing policy": stand_policy}
     overrides = env_overrides or {}
     env = make_dash_env(trials, dr=dr, seed=seed, nthread=nthread, policies=policies, **overrides)
     ctrl = DashController(

@@ -10,7 +10,7 @@ interface (`policy_model`) and refuse an env that has another, or another policy
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from typing import Any
 
@@ -36,19 +36,28 @@ def trained_pd(policy: Any) -> dict[str, tuple[float, ...]]:
     return {k: tuple(float(x) for x in model[k]) for k in PD_INTERFACE if k in model}
 
 
-def policy_model(policies: Sequence[Any], model: ModelConfig | None = None) -> ModelConfig:
+def policy_model(
+    policies: Sequence[Any] | Mapping[str, Any], model: ModelConfig | None = None
+) -> ModelConfig:
     """`model` (default: 2 kHz) with the PD interface (gains, targets at zero action) the
-    `policies` were trained with: an action means a PD-target offset under those gains, so
-    under others it is another controller. Policies trained on different ones cannot share a
-    world (ValueError)."""
+    `policies` (or role -> policy, for the refusal's wording) were trained with: an action
+    means a PD-target offset under those gains, so under others it is another controller.
+    Policies trained on different ones cannot share a world (ValueError)."""
+    named = (
+        dict(policies)
+        if isinstance(policies, Mapping)
+        else {f"policy {i + 1}": p for i, p in enumerate(policies)}
+    )
     pd: dict[str, tuple[float, ...]] = {}
-    for p in policies:
+    first: dict[str, str] = {}
+    for name, p in named.items():
         for k, v in trained_pd(p).items():
             if pd.setdefault(k, v) != v:
                 raise ValueError(
-                    f"the policies were trained with different model.{k} ({list(pd[k])} and "
-                    f"{list(v)}); one world has one set"
+                    f"the {first[k]} and the {name} were trained with different model.{k} "
+                    f"({list(pd[k])} and {list(v)}); one world has one set"
                 )
+            first.setdefault(k, name)
     return replace(model or ModelConfig(), **pd)
 
 
