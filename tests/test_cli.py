@@ -192,6 +192,16 @@ def test_eval_stand_json(tmp_path, capsys) -> None:
     res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert res["trials"] == 2
     assert 0.0 <= res["success_apex"] <= 1.0 and 0.0 <= res["success_random"] <= 1.0
+    # a mistyped phases file is an error, not random starts reported as apex starts
+    short = [*argv[:-1], str(tmp_path / "typo.json"), "--trials", "1", "--nominal-seconds", "1"]
+    assert main(short) == 2
+    assert "typo.json not found (--phases none" in capsys.readouterr().out
+    assert main([*short[:-5], "none", *short[-4:], "--json"]) == 0
+    res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert res["success_apex"] is None and 0.0 <= res["success_random"] <= 1.0
+    np.savez(lib, qpos=np.tile(NOMINAL_QPOS, (k, 1)), qvel=np.zeros((k, 32)))  # no phases
+    assert main([*argv, "--trials", "1", "--nominal-seconds", "1"]) == 2
+    assert "records no clock phase per state" in capsys.readouterr().out
 
 
 def test_held_within_windows() -> None:

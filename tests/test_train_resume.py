@@ -4,6 +4,7 @@ what it says (the checkpoint's settings are the flags' defaults)."""
 from __future__ import annotations
 
 import json
+import re
 from dataclasses import replace
 from pathlib import Path
 
@@ -81,9 +82,11 @@ def test_a_flag_on_resume_changes_only_what_it_names(trained, tmp_path, capsys) 
     out = tmp_path / "changed"
     argv = ["train", "run", *TINY, "--out", str(out), "--resume", str(trained)]
     argv += ["--samples", str(2 * ITERATION), "--task.fall-penalty", "5", "--seed", "7"]
-    assert main(argv) == 0
+    assert main([*argv, "--ppo.init-std", "0.3"]) == 0
     said = capsys.readouterr().out
     assert "task.fall_penalty: 3.0 -> 5.0" in said and "seed: 2 -> 7" in said
+    # the std is the checkpoint actor's: the flag is shown as moot, not as a change
+    assert re.search(r"ppo.init_std: [0-9.]+ -> 0.3 \(no effect on a resume", said)
     then = _config(out / "latest.pt")
     assert then["env"]["fall_penalty"] == 5.0 and then["env"]["seed"] == 7
     assert then["env"]["kappa"] == 50.0 and then["ppo"]["learning_rate"] == 1e-4

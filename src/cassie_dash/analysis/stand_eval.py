@@ -14,7 +14,7 @@ from typing import Any
 import torch
 
 from cassie_dash.analysis.rollout import ActorPolicy
-from cassie_dash.learn.interface import policy_model
+from cassie_dash.learn.interface import check_interface, policy_model
 from cassie_dash.sim.randomize import RandomizationConfig
 from cassie_dash.tasks.env import ACTION_CLIP_MAX, NoiseConfig
 from cassie_dash.tasks.stand import StandTask, StandTaskConfig
@@ -62,6 +62,7 @@ def run_stand_trials(
     (the earliest such time [s], inf if none)."""
     n = int(qpos.shape[0])
     env = StandTask(_cfg(n, dr, seed, policy))
+    check_interface(policy, env.cfg)
     env.auto_reset = False
     env.reset()
     q = qpos.clone()
@@ -116,11 +117,14 @@ def select_starts(
     g: torch.Generator,
     width: float = 0.03,
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """Library indices of `n` apex-phase states and `n` random states."""
+    """Library indices of `n` apex-phase states and `n` random states (no apex states if
+    `apex_phases` is None; a library without phases cannot give them)."""
     k = lib["qpos"].shape[0]
     rand_idx = torch.randint(0, k, (n,), generator=g)
-    if apex_phases is None or "phase" not in lib:
-        return rand_idx, rand_idx
+    if apex_phases is None:
+        return rand_idx[:0], rand_idx
+    if "phase" not in lib:
+        raise ValueError("the pose library records no phase per state: no apex starts")
     ph = lib["phase"]
     near = torch.zeros(k, dtype=torch.bool)
     for a in apex_phases:

@@ -103,7 +103,8 @@ class EvalStandArgs:
     library: str = "policies/poses.npz"
     """Pose library of the running policy's states."""
     phases: str = "policies/run/phases.json"
-    """Start/apex phases of the running policy (`cassie-dash phases`), for the apex starts."""
+    """Start/apex phases of the running policy (`cassie-dash phases`), for the apex starts;
+    `--phases none`: random starts only (success_apex is then null)."""
     trials: int = 50
     """Trials per start kind."""
     nominal_seconds: float = 30.0
@@ -111,7 +112,7 @@ class EvalStandArgs:
     dr: bool = False
     """Dynamics randomization and sensor noise on."""
     seed: int = 0
-    """Seed of the start-state draw."""
+    """Seed of the start-state draw, and of the randomized robots and noise with `--dr`."""
     json: bool = False
     """Print one JSON object as the last line."""
 
@@ -142,15 +143,22 @@ def stand_eval(args: EvalStandArgs) -> dict:
     from cassie_dash.model.constants import NOMINAL_QPOS
     from cassie_dash.tasks.stand import load_pose_library
 
-    for p in (args.policy, args.library):
+    random_only = args.phases.lower() == "none"
+    for p in (args.policy, args.library) + (() if random_only else (args.phases,)):
         if not Path(p).exists():
-            raise FileNotFoundError(f"{p} not found")
+            hint = " (--phases none: random starts only)" if p == args.phases else ""
+            raise FileNotFoundError(f"{p} not found{hint}")
     if args.trials < 1:
         raise ValueError(f"--trials {args.trials}: need at least 1")
     policy = Policy.load(args.policy)
     lib = load_pose_library(args.library)
     apex = None
-    if Path(args.phases).exists():
+    if not random_only:
+        if "phase" not in lib:
+            raise ValueError(
+                f"{args.library} records no clock phase per state, so no apex starts can be "
+                "drawn (--phases none: random starts only)"
+            )
         # apex phases are per foot in the foot's own clock; the library stores the left clock
         ph = GaitPhases.load(args.phases)
         apex = (ph.apex_phase[0], (ph.apex_phase[1] - 0.5) % 1.0)
@@ -159,9 +167,15 @@ def stand_eval(args: EvalStandArgs) -> dict:
     idx = torch.cat([apex_idx, rand_idx])
     crit = StandCriteria()
     res = run_stand_trials(
-        policy, lib["qpos"][idx], lib["qvel"][idx], crit.reach_s + crit.hold_s, crit, args.dr
+        policy,
+        lib["qpos"][idx],
+        lib["qvel"][idx],
+        crit.reach_s + crit.hold_s,
+        crit,
+        args.dr,
+        seed=args.seed,
     )
-    n = args.trials
+    n = int(apex_idx.numel())
     nom = run_stand_trials(
         policy,
         torch.tensor(NOMINAL_QPOS, dtype=torch.float32)[None],
@@ -169,13 +183,18 @@ def stand_eval(args: EvalStandArgs) -> dict:
         args.nominal_seconds,
         StandCriteria(reach_s=args.nominal_seconds, hold_s=0.0),
         args.dr,
+        seed=args.seed,
     )
+
+    def rate(x: torch.Tensor) -> float | None:
+        return float(x.float().mean()) if x.numel() else None
+
     return {
-        "trials": n,
-        "success_apex": float(res["held"][:n].float().mean()),
-        "success_random": float(res["held"][n:].float().mean()),
-        "fell_apex": float(res["fell"][:n].float().mean()),
-        "fell_random": float(res["fell"][n:].float().mean()),
+        "trials": args.trials,
+        "success_apex": rate(res["held"][:n]),
+        "success_random": rate(res["held"][n:]),
+        "fell_apex": rate(res["fell"][:n]),
+        "fell_random": rate(res["fell"][n:]),
         "nominal_held_s": args.nominal_seconds if not bool(nom["fell"][0]) else 0.0,
         "apex_phases": apex,
     }

@@ -19,28 +19,34 @@ from cassie_dash.io import atomic_write, atomic_write_text
 
 
 @dataclass
-class ShipArgs:
-    """Export a checkpoint to a policy folder and record its evaluation in meta.json."""
+class ShipBase:
+    """What every ship writes: the folder, from a checkpoint."""
 
     checkpoint: str = "runs/train-run/latest.pt"
     """Training checkpoint to ship."""
     out: str = "policies/run"
     """Policy folder to (re)write."""
-    eval_seconds: float = 13.0
-    """Episode length of the evaluation stored in meta.json [s] (0 skips it)."""
-    speeds: str = "0,1,2,3,4,5"
-    """Speeds of the stored evaluation [m/s]."""
     keep_checkpoint: bool = True
     """Also copy the full training checkpoint (for --resume next session)."""
 
 
+@dataclass
+class ShipArgs(ShipBase):
+    """Export a checkpoint to a policy folder and record its evaluation in meta.json."""
+
+    eval_seconds: float = 13.0
+    """Episode length of the evaluation stored in meta.json [s] (0 skips it)."""
+    speeds: str = "0,1,2,3,4,5"
+    """Speeds of the stored evaluation [m/s]."""
+
+
 @command("ship run")
 def ship_run_cmd(argv: list[str], prog: str) -> int:
-    return _ship(tyro.cli(ShipArgs, args=argv, prog=prog), "run")
+    return _ship(tyro.cli(ShipArgs, args=argv, prog=prog))
 
 
 @dataclass
-class ShipStandArgs(ShipArgs):
+class ShipStandArgs(ShipBase):
     """Export a standing checkpoint; meta.json records `cassie-dash eval stand --trials 50`."""
 
     checkpoint: str = "runs/train-stand/latest.pt"
@@ -53,7 +59,7 @@ class ShipStandArgs(ShipArgs):
 
 @command("ship stand")
 def ship_stand_cmd(argv: list[str], prog: str) -> int:
-    return _ship(tyro.cli(ShipStandArgs, args=argv, prog=prog), "stand")
+    return _ship(tyro.cli(ShipStandArgs, args=argv, prog=prog))
 
 
 def _eval_stand(out: Path, trials: int) -> dict:
@@ -63,7 +69,7 @@ def _eval_stand(out: Path, trials: int) -> dict:
     return stand_eval(EvalStandArgs(policy=str(out), trials=trials))
 
 
-def _ship(args: ShipArgs, task: str) -> int:
+def _ship(args: ShipArgs | ShipStandArgs) -> int:
     from cassie_dash.analysis.evaluate import as_dicts, evaluate_run
     from cassie_dash.learn.policy import Policy, export_policy
 
@@ -75,12 +81,11 @@ def _ship(args: ShipArgs, task: str) -> int:
     export_policy(ckpt, out)
     meta_path = out / "meta.json"
     meta = json.loads(meta_path.read_text())
-    trials = getattr(args, "trials", 0)
-    if task == "stand" and trials > 0:
-        res = _eval_stand(out, trials)
+    if isinstance(args, ShipStandArgs) and args.trials > 0:
+        res = _eval_stand(out, args.trials)
         _table([res])
-        meta["eval"] = {"command": f"cassie-dash eval stand --trials {trials}", **res}
-    elif task == "run" and args.eval_seconds > 0:
+        meta["eval"] = {"command": f"cassie-dash eval stand --trials {args.trials}", **res}
+    elif isinstance(args, ShipArgs) and args.eval_seconds > 0:
         speeds = [float(s) for s in args.speeds.split(",")]
         rows = as_dicts(
             evaluate_run(Policy.load(out), speeds, seconds=args.eval_seconds, progress=True)

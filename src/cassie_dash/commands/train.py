@@ -279,8 +279,13 @@ def _parse(cls: type[A], name: str, argv: list[str], prog: str) -> A | None:
     args = tyro.cli(cls, args=argv, prog=prog, default=defaults)
     keep = ("task.", "ppo.", "envs", "seed", "samples")
     old, new = _flat(defaults), _flat(args)
+    moot = {"ppo.init_std": "the action std goes on from the checkpoint's actor"}
+    if new.get("ppo.schedule") == "adaptive":
+        moot["ppo.learning_rate"] = "the adaptive schedule goes on from the checkpoint's rate"
     changed = [
-        f"{k}: {old[k]} -> {new[k]}" for k in new if k.startswith(keep) and old.get(k) != new[k]
+        f"{k}: {old[k]} -> {new[k]}" + (f" (no effect on a resume: {moot[k]})" if k in moot else "")
+        for k in new
+        if k.startswith(keep) and old.get(k) != new[k]
     ]
     lines = [f"resuming {path} with the settings it was trained with"]
     if changed:
