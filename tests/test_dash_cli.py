@@ -232,7 +232,7 @@ def test_phases_command_writes_json_and_figures(policies, tmp_path, monkeypatch,
 
     monkeypatch.setattr(P, "measure_phases", fake_measure)
     out = tmp_path / "ph" / "phases.json"
-    argv = ["phases", "--policy", policies["run"], "--out", str(out), "--stop-freq", "2.5"]
+    argv = ["phases", "--policy", policies["run"], "--out", str(out)]  # the 2.5 Hz stop clock
     assert main([*argv, "--json"]) == 0
     res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     back = GaitPhases.load(out)
@@ -242,6 +242,9 @@ def test_phases_command_writes_json_and_figures(policies, tmp_path, monkeypatch,
     assert "--stop-freq 2.5" in back.meta["command"] and back.meta["config"]["stop_freq"] == 2.5
     for name in ("phases_grf.png", "phases_height.png"):
         assert (out.parent / name).stat().st_size > 1000
+    assert main([*argv, "--stop-freq", "None"]) == 0  # the schedule's clock, said and replayable
+    back = GaitPhases.load(out)
+    assert "--stop-freq None" in back.meta["command"] and back.meta["config"]["stop_freq"] is None
 
 
 def test_video_overlay_and_missing_ffmpeg(monkeypatch) -> None:

@@ -13,8 +13,8 @@ OUT=${1:-runs/post}
 CD=${CASSIE_DASH:-.venv/bin/cassie-dash}
 mkdir -p "$OUT"
 STOP_FREQ=${STOP_FREQ:-2.5}
-STOP=()
-[ "$STOP_FREQ" = none ] || STOP=(--stop-freq "$STOP_FREQ")
+STOP=(--stop-freq "$STOP_FREQ")
+if [ "$STOP_FREQ" = none ]; then STOP=(--stop-freq None); fi
 step() {  # step NAME ARGS...: run a command, keep its log and its last line
   local name=$1
   shift

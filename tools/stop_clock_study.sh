@@ -16,7 +16,7 @@ B=${CASSIE_DASH:-.venv/bin/cassie-dash}
 mkdir -p "$OUT"
 for F in $CLOCKS; do
   P=$OUT/phases_$F.json
-  if [ "$F" = none ]; then flag=(); else flag=(--stop-freq "$F"); fi
+  if [ "$F" = none ]; then flag=(--stop-freq None); else flag=(--stop-freq "$F"); fi
   $B phases --policy "$RUN" "${flag[@]}" --out "$P" --json > "$OUT/phases_$F.log" 2>&1
   for V in 4 5; do
     $B dash --run-policy "$RUN" --stand-policy "$STAND" --phases "$P" --speed $V --study-stop \

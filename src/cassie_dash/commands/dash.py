@@ -65,9 +65,10 @@ class PhasesArgs:
     """Seed of the start perturbations."""
     threads: int = 2
     """Simulator threads."""
-    stop_freq: float | None = None
+    stop_freq: float | None = 2.5
     """Clock frequency of the dash's stepping in place before the stop [Hz]; the apex phases
-    are measured at it (None: the schedule's 0 m/s frequency)."""
+    are measured at it (2.5: the shipped phases' stop clock, docs/RESULTS.md session 18;
+    `--stop-freq None`: the schedule's 0 m/s frequency)."""
     json: bool = False
     """Print the phases as one JSON object as the last line."""
 
@@ -90,8 +91,7 @@ def _phases(args: PhasesArgs) -> int:
     regen = (
         f"cassie-dash phases --policy {shlex.quote(args.policy)} --steps {args.steps} "
         f"--settle {args.settle} --worlds {args.worlds} --seed {args.seed} "
-        + (f"--stop-freq {args.stop_freq} " if args.stop_freq is not None else "")
-        + f"--out {shlex.quote(args.out)}"
+        f"--stop-freq {args.stop_freq} --out {shlex.quote(args.out)}"
     )
     meta = est.meta | {
         "policy": {"path": args.policy, "sha256": policy_sha256(args.policy)},
@@ -148,8 +148,9 @@ class PosesArgs:
     """Seed of the start perturbations."""
     threads: int = 2
     """Simulator threads."""
-    stop_freq: float | None = None
-    """Clock frequency of the commands <= 0 [Hz] (the phases' stop clock; None: schedule's)."""
+    stop_freq: float | None = 2.5
+    """Clock frequency of the commands <= 0 [Hz]: the phases' stop clock, where the dash hands
+    over to the standing policy (2.5: the shipped one; `--stop-freq None`: the schedule's)."""
     dr: bool = False
     """Randomized robots (dynamics randomization and sensor noise) in the rollouts."""
     json: bool = False
