@@ -15,6 +15,7 @@ from cassie_dash.dash.controller import DashConfig, DashController, place_at_sta
 from cassie_dash.dash.phases import GaitPhases
 from cassie_dash.dash.poses import PoseConfig, collect_poses, save_poses
 from cassie_dash.dash.trials import make_dash_env
+from cassie_dash.learn.interface import policy_sha256
 from cassie_dash.learn.policy import Policy, PolicyNet
 from cassie_dash.tasks.stand import load_pose_library
 
@@ -165,6 +166,10 @@ def test_bad_input_exits_2(policies, tmp_path, capsys) -> None:
     assert "give at least one speed" in capsys.readouterr().err
     assert main([*argv, "--best-speed", "--speed", "3"]) == 2  # one would be dropped
     assert "--best-speed with --speed 3.0: choose one" in capsys.readouterr().err
+    assert main([*argv, "--study-stop", "--video"]) == 2  # the study would render nothing
+    assert "--video with --study-stop" in capsys.readouterr().err
+    assert main([*argv, "--study-speed", "4", "--best-speed"]) == 2
+    assert "--best-speed with --study-speed" in capsys.readouterr().err
 
 
 def test_pose_library_roundtrip(tmp_path) -> None:
@@ -237,11 +242,18 @@ def test_phases_command_writes_json_and_figures(policies, tmp_path, monkeypatch,
     res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     back = GaitPhases.load(out)
     assert abs(back.start_phase - 0.05) < 0.01 and res["start_phase"] == back.start_phase
-    assert back.meta["policy"]["sha256"] == P.policy_sha256(policies["run"])
+    assert back.meta["policy"]["sha256"] == policy_sha256(policies["run"])
     assert "cassie-dash phases --policy" in back.meta["command"]
     assert "--stop-freq 2.5" in back.meta["command"] and back.meta["config"]["stop_freq"] == 2.5
     for name in ("phases_grf.png", "phases_height.png"):
         assert (out.parent / name).stat().st_size > 1000
+    from cassie_dash.dash.trials import phases_for
+
+    capsys.readouterr()
+    phases_for(policies["run"], out)
+    assert "another policy file" not in capsys.readouterr().err
+    phases_for(policies["stand"], out)  # phases of one policy, run with another: flagged
+    assert "was measured on another policy file" in capsys.readouterr().err
     assert main([*argv, "--stop-freq", "None"]) == 0  # the schedule's clock, said and replayable
     back = GaitPhases.load(out)
     assert "--stop-freq None" in back.meta["command"] and back.meta["config"]["stop_freq"] is None

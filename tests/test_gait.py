@@ -112,3 +112,32 @@ def test_shipped_schedules_resolve() -> None:
     for name in ("hand", "optimized", "table"):
         r, f = resolve(name)(torch.tensor([0.0, 2.5, 5.0]))
         assert ((r >= 0.05) & (r <= 0.95)).all() and ((f >= 0.5) & (f <= 3.0)).all()
+
+
+def test_a_schedule_records_the_policy_it_was_searched_on(tmp_path, capsys) -> None:
+    """A search's schedules record the policy file they were fitted on; running another policy
+    on them is flagged (the optimum of one policy's gaits is not another's)."""
+    from cassie_dash.gait.schedule import fitted_on, schedule_path
+    from cassie_dash.learn.interface import policy_sha256, warn_other_policy
+
+    mine, other = tmp_path / "mine.pt", tmp_path / "other.pt"
+    mine.write_bytes(b"weights a")
+    other.write_bytes(b"weights b")
+    record = {"path": str(mine), "sha256": policy_sha256(mine)}
+    for sched, name in (
+        (Polynomial((0.4,), (1.25,), (0.0, 5.0)), "fit.json"),
+        (Interpolated((0.0, 5.0), (0.4, 0.8), (1.25, 1.9)), "table.json"),
+    ):
+        sched.save(tmp_path / name, policy=record)
+        assert resolve(str(tmp_path / name)) == sched  # the record is not part of the gait
+        assert fitted_on(str(tmp_path / name)) == record
+        warn_other_policy(str(tmp_path / name), mine)
+        assert capsys.readouterr().err == ""
+        warn_other_policy(str(tmp_path / name), other)
+        err = capsys.readouterr().err
+        assert "was measured on another policy file" in err and str(other) in err
+    assert fitted_on("hand") is None and schedule_path("hand") is None
+    # the shipped ones were searched on the shipped running policy
+    assert fitted_on("optimized")["sha256"] == policy_sha256(
+        schedule_path("optimized").parent / "run"
+    )

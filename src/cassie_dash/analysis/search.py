@@ -347,8 +347,10 @@ def run_search(
     out: str | Path,
     progress: bool = True,
     ray_address: str | None = None,
+    fitted_on: dict | None = None,
 ) -> SearchResult:
-    """Search, then write grid.csv, top5.csv, schedule.json, table.json and schedule.png."""
+    """Search, then write grid.csv, top5.csv, schedule.json, table.json and schedule.png;
+    `fitted_on` ({path, sha256} of the policy file) is recorded in the two schedules."""
     validate(cfg, trained_speed_range(policy))
     out = Path(out)
     grid = gait_grid(cfg)
@@ -366,9 +368,10 @@ def run_search(
         schedule = fit_schedule(s, table["ratio"][top], table["freq"][top], cfg.degree)
         paths["schedule"] = str(out / "schedule.json")
         paths["figure"] = str(out / "schedule.png")
-        schedule.save(paths["schedule"])
+        schedule.save(paths["schedule"], policy=fitted_on)
         paths["table"] = str(out / "table.json")
-        table_schedule(s, table["ratio"][top], table["freq"][top]).save(paths["table"])
+        fit = table_schedule(s, table["ratio"][top], table["freq"][top])
+        fit.save(paths["table"], policy=fitted_on)
         top_pts = {c: table[c][top] for c in ("speed", "ratio", "freq")}
         schedule_figure(paths["figure"], top_pts, schedule, (cfg.speed_min, cfg.speed_max))
     return SearchResult(table=table, schedule=schedule, paths=paths)

@@ -88,6 +88,7 @@ def _fail(e: Exception) -> int:
 def search_main(argv: list[str], prog: str = "cassie-dash search", policy: Any = None) -> int:
     """Parse, run the search, print a summary (and JSON); returns the exit code."""
     from cassie_dash.analysis.search import run_search
+    from cassie_dash.learn.interface import policy_sha256
 
     try:
         args = tyro.cli(SearchArgs, args=argv, prog=prog)
@@ -97,8 +98,11 @@ def search_main(argv: list[str], prog: str = "cassie-dash search", policy: Any =
             keep = ("speed_min", "speed_max", "speed_step", "ratio_points", "freq_points")
             keep += ("settle_min", "settle_max", "window")
             cfg = replace(cfg, **{k: getattr(q, k) for k in keep})
-        policy = policy if policy is not None else load_policy(args.policy)
-        res = run_search(policy, cfg, args.out, progress=True, ray_address=args.ray_address)
+        fitted_on = None  # a policy object passed in has no file to record
+        if policy is None:
+            policy = load_policy(args.policy)
+            fitted_on = {"path": args.policy, "sha256": policy_sha256(args.policy)}
+        res = run_search(policy, cfg, args.out, True, args.ray_address, fitted_on)
     except (ValueError, ImportError) as e:
         return _fail(e)
     t = res.table
@@ -138,7 +142,8 @@ def load_inputs(args: MechanicsArgs) -> tuple[Any, dict | None, list[str]]:
     import json
 
     from cassie_dash.analysis.figures import read_table
-    from cassie_dash.gait.schedule import Polynomial
+    from cassie_dash.gait.schedule import Polynomial, fitted_on
+    from cassie_dash.learn.interface import measured_on_other
 
     notes = []
     sched_path = _find(
@@ -153,6 +158,8 @@ def load_inputs(args: MechanicsArgs) -> tuple[Any, dict | None, list[str]]:
         except json.JSONDecodeError as e:
             raise ValueError(f"schedule file {sched_path}: not JSON ({e})") from e
         notes.append(f"fitted schedule: {sched_path}")
+        other = measured_on_other(fitted_on(str(sched_path)), args.policy, str(sched_path))
+        notes += [other] if other else []
     top_path = _find(
         args.top5, (f"{DEFAULT_SEARCH_DIR}/top5.csv", "policies/search_top5.csv"), "top5"
     )

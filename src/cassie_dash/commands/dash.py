@@ -80,7 +80,8 @@ def phases_cmd(argv: list[str], prog: str) -> int:
 
 def _phases(args: PhasesArgs) -> int:
     from cassie_dash.dash.figures import plot_phase_grf, plot_phase_height
-    from cassie_dash.dash.phases import GaitPhases, PhaseConfig, measure_phases, policy_sha256
+    from cassie_dash.dash.phases import GaitPhases, PhaseConfig, measure_phases
+    from cassie_dash.learn.interface import policy_sha256
 
     cfg = PhaseConfig(
         steps=args.steps, settle_steps=args.settle, worlds=args.worlds, seed=args.seed,
@@ -183,8 +184,9 @@ def _poses(args: PosesArgs) -> int:
 @dataclass
 class DashArgs:
     """Run the 100 m dash: stand, start, accelerate, run, finish, slow down, stop and stand.
-    Writes trials.csv, splits.csv, speed.png, summary.json (and dash.mp4, stop_study.csv,
-    speed_study.csv/png) into --out."""
+    Writes trials.csv, splits.csv, speed.png, summary.json (with --video dash.mp4, with --dr
+    robots.csv) into --out; a study writes trials.csv and its own tables instead
+    (--study-stop: stop_study.csv, stop_pairs.csv; --study-speed: speed_study.csv/png)."""
 
     dash: Annotated[DashConfig, tyro.conf.OmitArgPrefixes] = field(default_factory=DashConfig)
     """Speed, stop strategy, schedule and stage timing (flags without a prefix)."""
@@ -199,7 +201,8 @@ class DashArgs:
     """Output folder."""
     json: bool = False
     """Last stdout line: one JSON object (time_s, avg_speed: means over successful trials;
-    success: bool for one trial, else the successful fraction; trials)."""
+    success: bool for one trial, else the successful fraction; trials); for a study
+    {"study": its rows, ...}."""
     study_stop: bool = False
     """Compare the stop strategies (immediate, apex, apex-neg), paired trials (the same start
     and, with --dr, the same robot for every strategy); stop_study.csv."""
@@ -251,14 +254,21 @@ def dash_cmd(argv: list[str], prog: str) -> int:
 def _dash(args: DashArgs) -> int:
     from cassie_dash.dash import trials as T
     from cassie_dash.gait.schedule import resolve
+    from cassie_dash.learn.interface import warn_other_policy
 
     cfg = args.dash
+    study = "--study-stop" if args.study_stop else "--study-speed" if args.study_speed else None
+    if study and args.video:
+        raise ValueError(f"--video with {study}: a study renders nothing; run one dash for a video")
+    if args.study_speed and args.best_speed:
+        raise ValueError("--best-speed with --study-speed: the study sets its speeds; choose one")
     if args.best_speed:
         if cfg.speed != DashConfig().speed:
             raise ValueError(f"--best-speed with --speed {cfg.speed}: choose one")
         cfg = replace(cfg, speed=best_speed(args.run_policy))
         print(f"best speed held by {args.run_policy}: {cfg.speed} m/s")
     resolve(cfg.schedule)  # a bad schedule fails before any simulation
+    warn_other_policy(cfg.schedule, args.run_policy)
     if args.study_stop and args.study_speed:
         raise ValueError("--study-stop and --study-speed: choose one study per run")
     if args.study_speed is not None and not args.study_speed:

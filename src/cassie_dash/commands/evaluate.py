@@ -51,6 +51,7 @@ def eval_run_cmd(argv: list[str], prog: str) -> int:
     args = tyro.cli(EvalRunArgs, args=argv, prog=prog)
     from cassie_dash.analysis.evaluate import as_dicts, evaluate_run
     from cassie_dash.gait.schedule import resolve
+    from cassie_dash.learn.interface import warn_other_policy
     from cassie_dash.learn.policy import Policy
 
     try:
@@ -68,6 +69,7 @@ def eval_run_cmd(argv: list[str], prog: str) -> int:
         return 2
     try:
         policy = Policy.load(args.policy)
+        warn_other_policy(args.schedule, args.policy)
         rows = evaluate_run(
             policy,
             speeds,

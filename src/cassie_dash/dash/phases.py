@@ -24,7 +24,6 @@ through the highest sample and its neighbours. The result is stored as JSON next
 
 from __future__ import annotations
 
-import hashlib
 import json
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -284,15 +283,6 @@ def estimate_phases(
 
 
 # --- measurement ---------------------------------------------------------------------------------
-def policy_sha256(path: str | Path) -> str | None:
-    """sha256 of a policy file (a folder's policy.pt), None if absent."""
-    p = Path(path)
-    p = p / "policy.pt" if p.is_dir() else p
-    if not p.is_file():
-        return None
-    return hashlib.sha256(p.read_bytes()).hexdigest()
-
-
 @dataclass
 class PhaseTraces:
     """The numpy traces the estimate came from (for the figures)."""

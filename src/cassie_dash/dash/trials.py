@@ -27,9 +27,10 @@ from cassie_dash.dash.controller import (
     place_at_start,
 )
 from cassie_dash.dash.outcome import DashOutcome
-from cassie_dash.dash.phases import GaitPhases, policy_sha256
+from cassie_dash.dash.phases import GaitPhases
 from cassie_dash.dash.splits import Splits, dash_splits
 from cassie_dash.io import atomic_write_text
+from cassie_dash.learn.interface import measured_on_other
 
 RUN_OBS_DIM, STAND_OBS_DIM = 40, 35
 
@@ -97,9 +98,9 @@ def phases_for(run_path: str | Path, phases_path: str | Path | None = None) -> G
     p = Path(run_path)
     path = Path(phases_path) if phases_path else (p if p.is_dir() else p.parent) / "phases.json"
     ph = GaitPhases.load(path)
-    sha = ph.meta.get("policy", {}).get("sha256")
-    if sha and sha != policy_sha256(run_path):
-        print(f"warning: {path} was measured on another policy file than {p}", file=sys.stderr)
+    warning = measured_on_other(ph.meta.get("policy"), run_path, str(path))
+    if warning:
+        print(warning, file=sys.stderr)
     return ph
 
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Protocol
+from typing import Any, Protocol
 
 import torch
 
@@ -80,9 +80,10 @@ class Polynomial:
         freq = torch.as_tensor(freq).clamp(*FREQ_RANGE).to(speed.dtype)
         return ratio, freq
 
-    def save(self, path: str | Path) -> None:
-        """Write as JSON, atomically."""
-        atomic_write_text(Path(path), json.dumps(asdict(self), indent=2))
+    def save(self, path: str | Path, policy: dict | None = None) -> None:
+        """Write as JSON, atomically; `policy`: the policy it was fitted on ({path, sha256}),
+        recorded so that running another policy on it can be flagged (`fitted_on`)."""
+        _save(self, path, policy)
 
     @classmethod
     def load(cls, path: str | Path) -> Polynomial:
@@ -92,7 +93,7 @@ class Polynomial:
         if not isinstance(raw, dict) or not need <= set(raw):
             got = sorted(raw) if isinstance(raw, dict) else type(raw).__name__
             raise ValueError(f"schedule file {path}: needs fields {sorted(need)}, got {got}")
-        extra = set(raw) - need - {"name"}
+        extra = set(raw) - need - {"name", "policy"}
         if extra:
             raise ValueError(f"schedule file {path}: unknown fields {sorted(extra)}")
         return cls(
@@ -139,9 +140,10 @@ class Interpolated:
         freq = lerp(self.freq).clamp(*FREQ_RANGE).to(speed.dtype)
         return ratio, freq
 
-    def save(self, path: str | Path) -> None:
-        """Write as JSON, atomically."""
-        atomic_write_text(Path(path), json.dumps(asdict(self), indent=2))
+    def save(self, path: str | Path, policy: dict | None = None) -> None:
+        """Write as JSON, atomically; `policy`: the policy it was fitted on ({path, sha256}),
+        recorded so that running another policy on it can be flagged (`fitted_on`)."""
+        _save(self, path, policy)
 
 
 def load(path: str | Path) -> Polynomial | Interpolated:
@@ -149,8 +151,8 @@ def load(path: str | Path) -> Polynomial | Interpolated:
     raw = json.loads(Path(path).read_text())
     if isinstance(raw, dict) and "speeds" in raw:
         need = {"speeds", "ratio", "freq"}
-        if not need <= set(raw) or set(raw) - need - {"name"}:
-            raise ValueError(f"schedule file {path}: needs exactly {sorted(need)} (+ name)")
+        if not need <= set(raw) or set(raw) - need - {"name", "policy"}:
+            raise ValueError(f"schedule file {path}: needs exactly {sorted(need)} (+ name, policy)")
         return Interpolated(
             speeds=tuple(float(v) for v in raw["speeds"]),
             ratio=tuple(float(v) for v in raw["ratio"]),
@@ -160,21 +162,42 @@ def load(path: str | Path) -> Polynomial | Interpolated:
     return Polynomial.load(path)
 
 
+def _save(schedule: Any, path: str | Path, policy: dict | None) -> None:
+    data = asdict(schedule) | ({"policy": policy} if policy else {})
+    atomic_write_text(Path(path), json.dumps(data, indent=2))
+
+
 SHIPPED = {"optimized": "schedule_optimized.json", "table": "schedule_table.json"}
 """Named schedules shipped in `policies/` (copies of a search's schedule.json / table.json)."""
 
 
-def resolve(spec: str | None, default_dir: Path | None = None) -> GaitSchedule:
-    """'hand' (or None) -> HandTuned; 'optimized' -> the shipped cubic fit; 'table' -> the
-    shipped per-speed top-5 means; else a JSON path of either kind."""
+def schedule_path(spec: str | None, default_dir: Path | None = None) -> Path | None:
+    """The JSON file a schedule spec names (None for the hand-tuned one)."""
     if spec in (None, "hand"):
-        return HandTuned()
+        return None
     if spec in SHIPPED:
         base = default_dir or Path(__file__).resolve().parents[3] / "policies"
-        return load(base / SHIPPED[spec])
+        return base / SHIPPED[spec]
     p = Path(spec)
     if not p.exists():
         raise ValueError(
             f"schedule {spec!r}: not 'hand', 'optimized', 'table' or an existing JSON file"
         )
-    return load(p)
+    return p
+
+
+def resolve(spec: str | None, default_dir: Path | None = None) -> GaitSchedule:
+    """'hand' (or None) -> HandTuned; 'optimized' -> the shipped cubic fit; 'table' -> the
+    shipped per-speed top-5 means; else a JSON path of either kind."""
+    path = schedule_path(spec, default_dir)
+    return HandTuned() if path is None else load(path)
+
+
+def fitted_on(spec: str | None, default_dir: Path | None = None) -> dict | None:
+    """The policy ({path, sha256}) a schedule's search was run on, if its file records it
+    (the hand-tuned schedule belongs to no policy)."""
+    path = schedule_path(spec, default_dir)
+    if path is None:
+        return None
+    raw = json.loads(path.read_text())
+    return raw.get("policy") if isinstance(raw, dict) else None

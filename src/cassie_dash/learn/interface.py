@@ -10,8 +10,10 @@ interface (`policy_model`) and refuse an env that has another, or another policy
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
+from pathlib import Path
 from typing import Any
 
 from cassie_dash.model.mjcf import ModelConfig
@@ -85,4 +87,43 @@ def check_interface(policy: Any, cfg: Any) -> None:
         raise ValueError(
             f"the policy was trained at a policy step of {trained:g} s, this env acts every "
             f"{acts:g} s (substeps x model.timestep)"
+        )
+
+
+def policy_sha256(path: str | Path) -> str | None:
+    """sha256 of a policy file (a folder's policy.pt), None if absent: what phases and gait
+    schedules record of the policy they were measured on."""
+    p = Path(path)
+    p = p / "policy.pt" if p.is_dir() else p
+    if not p.is_file():
+        return None
+    return hashlib.sha256(p.read_bytes()).hexdigest()
+
+
+def measured_on_other(recorded: dict | None, policy_path: str | Path, what: str) -> str | None:
+    """A warning if `what` (phases, a gait schedule) records the policy file it was measured on
+    ({path, sha256}) and `policy_path` is another file; None if the same or not recorded."""
+    sha = (recorded or {}).get("sha256")
+    if not sha or sha == policy_sha256(policy_path):
+        return None
+    return (
+        f"warning: {what} was measured on another policy file "
+        f"({recorded.get('path', '?')}) than {policy_path}"
+    )
+
+
+def warn_other_policy(schedule: str | None, policy_path: str | Path) -> None:
+    """Warn on stderr if the gait schedule `schedule` (a spec of gait.schedule.resolve) was
+    searched on another policy file than `policy_path` (the optimum of one policy's gaits is
+    not another's)."""
+    import sys
+
+    from cassie_dash.gait.schedule import fitted_on, schedule_path
+
+    warning = measured_on_other(
+        fitted_on(schedule), policy_path, f"schedule {schedule_path(schedule)}"
+    )
+    if warning:
+        print(
+            f"{warning}: `cassie-dash search --policy {policy_path}` finds its own", file=sys.stderr
         )
