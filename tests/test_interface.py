@@ -100,3 +100,22 @@ def test_a_policy_acts_at_the_step_it_was_trained_at() -> None:
     check_interface(held, eval_config(1, substeps=25))
     with pytest.raises(ValueError, match="acts every 0.0125 s"):
         check_interface(Held(trained), eval_config(1, substeps=25))
+
+
+def test_randomized_evaluations_name_ranges_the_policy_was_not_trained_on(capsys) -> None:
+    from cassie_dash.learn.interface import randomization_differences, say_randomization
+    from cassie_dash.sim.randomize import RandomizationConfig
+
+    heavy = StubPolicy(ModelConfig())
+    env = heavy.meta["config"]["env"]
+    env["randomization"] |= {"load": [1.1, 1.25], "load_prob": 0.15}
+    drawn = RandomizationConfig()
+    diff = randomization_differences(heavy, drawn)
+    assert diff == [
+        "load: trained [1.1, 1.25], drawn [1.0, 1.0]",
+        "load_prob: trained 0.15, drawn 1.0",
+    ]
+    assert randomization_differences(StubPolicy(ModelConfig()), drawn) == []
+    assert randomization_differences(StubPolicy(None), drawn) == []  # not recorded: nothing said
+    say_randomization(Held(heavy), drawn)
+    assert "the policy was trained on others:\n  load: trained" in capsys.readouterr().out

@@ -227,3 +227,14 @@ def test_search_over_local_ray(tmp_path) -> None:
     finally:
         ray.shutdown()
     assert len(_read(tmp_path / "grid.csv")) == 18
+
+
+def test_a_grid_wider_than_the_policys_training_is_said() -> None:
+    from cassie_dash.analysis.search import wider_than_trained
+
+    narrow = FakePolicy()
+    narrow.meta = {"config": {"env": {"ratio_offset": 0.2, "freq_offset": 0.3}}}
+    said = wider_than_trained(narrow, SearchConfig())
+    assert said == ["freq_offset: the grid spans +-0.625 Hz, the training +-0.3 Hz"]
+    assert wider_than_trained(narrow, SearchConfig(freq_offset=0.3)) == []
+    assert wider_than_trained(FakePolicy(), SearchConfig()) == []  # nothing recorded

@@ -76,9 +76,11 @@ class SearchConfig:
     freq_points: int = 9
     """Stride-frequency grid points per speed."""
     ratio_offset: float = 0.2
-    """Half-width of the ratio grid around the hand-tuned ratio [-] (the training offset)."""
+    """Half-width of the ratio grid around the hand-tuned ratio [-] (the paper's training
+    spectrum; the search says where a policy's training drew a narrower one)."""
     freq_offset: float = 0.625
-    """Half-width of the frequency grid around the hand-tuned frequency [Hz]."""
+    """Half-width of the frequency grid around the hand-tuned frequency [Hz] (the paper's
+    training spectrum; the search says where a policy's training drew a narrower one)."""
     settle_min: int = 50
     """Settling policy steps at `settle_speeds[0]`."""
     settle_max: int = 250
@@ -98,7 +100,7 @@ class SearchConfig:
     nthread: int = 2
     """Simulator threads per batch."""
     physics_dt: float = 0.0005
-    """Physics step [s] (2 kHz as in the paper; 0.001 is the training physics at half the cost)."""
+    """Physics step [s] (2 kHz as in the paper and the evaluation; 0.001 halves the cost)."""
 
     @classmethod
     def quick(cls, **overrides: Any) -> SearchConfig:
@@ -125,6 +127,21 @@ def trained_speed_range(policy: object) -> tuple[float, float]:
     env = (meta.get("config") or {}).get("env") or {}
     rng = env.get("speed_range") or meta.get("speed_range")
     return (float(rng[0]), float(rng[1])) if rng else TRAINED_SPEED_RANGE
+
+
+def wider_than_trained(policy: object, cfg: SearchConfig) -> list[str]:
+    """The grid half-widths that exceed the gait offsets the policy's training drew (its
+    recorded ratio_offset / freq_offset): combinations out there are gaits it never saw."""
+    meta = getattr(policy, "meta", None) or {}
+    env = (meta.get("config") or {}).get("env") or {}
+    out = []
+    for k, unit in (("ratio_offset", ""), ("freq_offset", " Hz")):
+        t = env.get(k)
+        if t is not None and getattr(cfg, k) > float(t) + 1e-9:
+            out.append(
+                f"{k}: the grid spans +-{getattr(cfg, k):g}{unit}, the training +-{t:g}{unit}"
+            )
+    return out
 
 
 def check_speeds(speeds: Sequence[float], allowed: tuple[float, float]) -> None:

@@ -87,7 +87,7 @@ def _fail(e: Exception) -> int:
 
 def search_main(argv: list[str], prog: str = "cassie-dash search", policy: Any = None) -> int:
     """Parse, run the search, print a summary (and JSON); returns the exit code."""
-    from cassie_dash.analysis.search import run_search
+    from cassie_dash.analysis.search import run_search, wider_than_trained
     from cassie_dash.learn.interface import policy_sha256
 
     try:
@@ -102,6 +102,8 @@ def search_main(argv: list[str], prog: str = "cassie-dash search", policy: Any =
         if policy is None:
             policy = load_policy(args.policy)
             fitted_on = {"path": args.policy, "sha256": policy_sha256(args.policy)}
+        for w in wider_than_trained(policy, cfg):
+            print(f"note: {w} (--{w.split(':')[0].replace('_', '-')} narrows it)")
         res = run_search(policy, cfg, args.out, True, args.ray_address, fitted_on)
     except (ValueError, ImportError) as e:
         return _fail(e)

@@ -282,6 +282,11 @@ def _dash(args: DashArgs) -> int:
     if args.video:
         _check_video()
     run_p, stand_p = T.load_policies(args.run_policy, args.stand_policy)
+    if args.dr:
+        from cassie_dash.learn.interface import say_randomization
+        from cassie_dash.sim.randomize import RandomizationConfig
+
+        say_randomization(run_p, RandomizationConfig())
     phases = T.phases_for(args.run_policy, args.phases)
     out = Path(args.out)
     common = dict(dr=args.dr, seed=args.seed, nthread=args.threads, progress=True)

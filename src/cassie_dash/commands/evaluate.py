@@ -29,9 +29,11 @@ class EvalRunArgs:
     dr: bool = False
     """Dynamics randomization and sensor noise on."""
     randomization: RandomizationConfig = RandomizationConfig()
-    """The ranges drawn with `--dr` (the training's by default); narrow one to see what it
-    does to survival, e.g. `--dr --randomization.spring 1.1 1.2`. Its on/off switch is `--dr`
-    (`--randomization.no-enabled` is refused)."""
+    """The ranges drawn with `--dr`: by default today's training defaults, the same for every
+    policy so that results compare (where the policy's own training drew others, e.g. a load
+    mixture, the command says so); narrow one to see what it does to survival, e.g. `--dr
+    --randomization.spring 1.1 1.2`. Its on/off switch is `--dr` (`--randomization.no-enabled`
+    is refused)."""
     schedule: str = "hand"
     """Gait schedule: hand, optimized (cubic fit), table (per-speed top-5 means) or a JSON file."""
     ratio_delta: float = 0.0
@@ -51,7 +53,7 @@ def eval_run_cmd(argv: list[str], prog: str) -> int:
     args = tyro.cli(EvalRunArgs, args=argv, prog=prog)
     from cassie_dash.analysis.evaluate import as_dicts, evaluate_run
     from cassie_dash.gait.schedule import resolve
-    from cassie_dash.learn.interface import warn_other_policy
+    from cassie_dash.learn.interface import say_randomization, warn_other_policy
     from cassie_dash.learn.policy import Policy
 
     try:
@@ -70,6 +72,8 @@ def eval_run_cmd(argv: list[str], prog: str) -> int:
     try:
         policy = Policy.load(args.policy)
         warn_other_policy(args.schedule, args.policy)
+        if args.dr:
+            say_randomization(policy, args.randomization)
         rows = evaluate_run(
             policy,
             speeds,

@@ -127,3 +127,30 @@ def warn_other_policy(schedule: str | None, policy_path: str | Path) -> None:
         print(
             f"{warning}: `cassie-dash search --policy {policy_path}` finds its own", file=sys.stderr
         )
+
+
+def randomization_differences(policy: Any, drawn: Any) -> list[str]:
+    """The randomization fields (`drawn`: the RandomizationConfig an evaluation draws) whose
+    ranges differ from those the policy was trained on, as "field: trained T, drawn D"
+    (empty if the same or not recorded). Evaluations draw one set for every policy, so that
+    their results compare; this names what a policy's own training drew otherwise."""
+    from dataclasses import asdict
+
+    trained = _trained_env(policy).get("randomization") or {}
+    out = []
+    for k, v in asdict(drawn).items():
+        if k == "enabled" or k not in trained:
+            continue
+        t = trained[k]
+        same = list(t) == list(v) if isinstance(v, tuple | list) else t == v
+        if not same:
+            out.append(f"{k}: trained {t}, drawn {list(v) if isinstance(v, tuple) else v}")
+    return out
+
+
+def say_randomization(policy: Any, drawn: Any) -> None:
+    """Print the `randomization_differences` of a randomized evaluation, if any."""
+    diff = randomization_differences(policy, drawn)
+    if diff:
+        print("note: --dr draws the evaluation's ranges; the policy was trained on others:")
+        print("\n".join(f"  {d}" for d in diff))
