@@ -1,8 +1,9 @@
 """`cassie-dash`: one entry point; each command is a thin function over the layers.
 
-    cassie-dash bench sim|env|train [--quick] [--json]
+    cassie-dash bench sim|env|train|warp [--quick] [--json]
     cassie-dash train run|stand [--envs N] [--samples S] [--out DIR] [--resume PATH] ...
     cassie-dash eval run|stand [...]
+    cassie-dash ship run|stand [--checkpoint C] [--out DIR]
     cassie-dash search | mechanics | dash | phases | poses [...]
 
 Flags are parsed by tyro from each command's dataclass; nested config fields are overridden by

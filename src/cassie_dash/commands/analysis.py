@@ -29,7 +29,7 @@ class SearchArgs:
     policy: str = "policies/run"
     """Policy folder, policy.pt or training checkpoint (e.g. runs/train-run/latest.pt)."""
     out: str = DEFAULT_SEARCH_DIR
-    """Output folder: grid.csv, top5.csv, schedule.json, schedule.png."""
+    """Output folder: grid.csv, top5.csv, schedule.json, table.json, schedule.png."""
     quick: bool = False
     """Test-sized search: 2 speeds, 3 x 3 grid, 10 settling + 10 cost steps (overrides those)."""
     json: bool = False

@@ -1,4 +1,4 @@
-"""`cassie-dash eval run` (and `eval stand`, see commands/stand.py)."""
+"""`cassie-dash eval run` and `eval stand`."""
 
 from __future__ import annotations
 
