@@ -231,8 +231,9 @@ def test_train_run_stops_at_its_time_budget_and_resumes(tmp_path, capsys, backen
     argv = ["train", "run", "--envs", "4", "--threads", "1", "--no-progress", "--out", str(out)]
     argv += ["--backend", backend, "--device", "cpu"]
     assert main([*argv, "--samples", str(10**12), "--max-seconds", "1"]) == 0
-    first = load_checkpoint(out / "latest.pt")  # warp may spend the second compiling: iteration 0
-    assert first["iteration"] >= (1 if backend == "cpu" else 0)
+    # how many iterations fit in the second depends on the machine (warp may spend it
+    # compiling): what counts is the checkpoint saved at the stop, which the resume goes on from
+    first = load_checkpoint(out / "latest.pt")
     assert "time budget of 1.0 s used" in capsys.readouterr().out
     done = first["samples"] + 4 * 24  # one more iteration of 4 worlds x 24 steps
     assert main([*argv, "--samples", str(done), "--resume", str(out / "latest.pt")]) == 0

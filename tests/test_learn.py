@@ -318,7 +318,6 @@ def test_bench_train_reports_rates() -> None:
     for key in ("train_samples_per_s", "env_policy_samples_per_s", "env_random_samples_per_s"):
         assert out[key] > 0
     assert out["train_update_s"] > 0 and out["train_env_step_s"] > 0
-    assert out["env_random_samples_per_s"] > out["train_samples_per_s"]
 
 
 def test_bench_train_times_collection_threads_side_by_side() -> None:

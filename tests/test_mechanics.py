@@ -178,7 +178,8 @@ def test_mechanics_quick_cli_writes_figure_and_csv(tmp_path, capsys, monkeypatch
     assert "no search results found" in capsys.readouterr().out
 
 
-def test_mechanics_bad_schedule_exits_2(tmp_path, capsys) -> None:
+def test_mechanics_bad_schedule_exits_2(tmp_path, capsys, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)  # no runs/search results of this checkout's own searches
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps({"ratio": [0.5], "freq": [1.5]}))
     assert mechanics_main(["--quick", "--schedule", str(bad)], policy=FakePolicy()) == 2

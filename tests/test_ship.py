@@ -1,0 +1,65 @@
+"""`cassie-dash ship run|stand`: a training checkpoint becomes a policy folder that loads, with
+its evaluation recorded in meta.json by the same code `eval` runs."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from cassie_dash.cli import main
+from cassie_dash.learn.policy import Policy
+
+TINY = ["--threads", "1", "--no-progress", "--envs", "4", "--samples", "96"]
+
+
+@pytest.fixture(scope="module")
+def checkpoints(tmp_path_factory) -> dict[str, Path]:
+    """One iteration of each task."""
+    root = tmp_path_factory.mktemp("ship")
+    for task in ("run", "stand"):
+        assert main(["train", task, *TINY, "--out", str(root / task)]) == 0
+    return {task: root / task / "latest.pt" for task in ("run", "stand")}
+
+
+def test_ship_run_writes_a_loadable_folder_with_its_evaluation(checkpoints, tmp_path) -> None:
+    out = tmp_path / "run"
+    argv = ["ship", "run", "--checkpoint", str(checkpoints["run"]), "--out", str(out)]
+    assert main([*argv, "--eval-seconds", "4", "--speeds", "0,1"]) == 0
+    for name in ("policy.pt", "policy.onnx", "meta.json", "metrics.csv", "checkpoint.pt"):
+        assert (out / name).is_file(), name
+    meta = json.loads((out / "meta.json").read_text())
+    assert meta["samples"] == 96 and meta["config"]["env"]["num_envs"] == 4
+    rows = meta["eval"]["speeds"]
+    assert [r["command"] for r in rows] == [0.0, 1.0]
+    assert meta["eval"]["command"] == "cassie-dash eval run --speeds 0,1 --seconds 4.0"
+    assert Policy.load(out).meta["samples"] == 96
+    # without the evaluation and the checkpoint copy
+    assert (
+        main([*argv, "--eval-seconds", "0", "--no-keep-checkpoint", "--out", str(tmp_path / "b")])
+        == 0
+    )
+    meta = json.loads((tmp_path / "b" / "meta.json").read_text())
+    assert meta["eval"]["status"] == "not evaluated"
+    assert not (tmp_path / "b" / "checkpoint.pt").exists()
+
+
+def test_ship_stand_records_the_standing_evaluation(checkpoints, tmp_path, capsys) -> None:
+    out = tmp_path / "stand"
+    argv = ["ship", "stand", "--checkpoint", str(checkpoints["stand"]), "--out", str(out)]
+    assert main([*argv, "--trials", "1"]) == 0  # the shipped pose library and phases
+    ev = json.loads((out / "meta.json").read_text())["eval"]
+    assert ev["command"] == "cassie-dash eval stand --trials 1" and ev["trials"] == 1
+    assert {"success_apex", "success_random", "nominal_held_s"} <= set(ev)
+    assert main([*argv, "--trials", "0"]) == 0
+    assert json.loads((out / "meta.json").read_text())["eval"]["status"] == "not evaluated"
+    with pytest.raises(SystemExit) as e:  # a run-only flag: refused, not ignored
+        main([*argv, "--eval-seconds", "0"])
+    assert e.value.code == 2 and "--eval-seconds" in capsys.readouterr().err
+
+
+def test_ship_of_a_missing_checkpoint_exits_2(tmp_path, capsys) -> None:
+    out = tmp_path / "never"
+    assert main(["ship", "run", "--checkpoint", str(tmp_path / "no.pt"), "--out", str(out)]) == 2
+    assert "not found" in capsys.readouterr().out and not out.exists()
