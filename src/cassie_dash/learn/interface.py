@@ -6,6 +6,11 @@ controller. Training checkpoints and policy folders record the task config, mode
 evaluation, the search, the mechanics and the dash build their worlds with the recorded
 interface (`policy_model`) and refuse an env that has another, or another policy step
 (`check_interface`).
+
+Also what else a policy's records say that a measurement should heed: the file's hash, which
+phases and gait schedules record of the policy they were measured on (`measured_on_other`,
+`warn_other_policy`), and the randomization ranges its training drew, which a randomized
+evaluation, drawing one set for every policy, names where they differ (`say_randomization`).
 """
 
 from __future__ import annotations
