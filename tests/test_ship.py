@@ -63,3 +63,60 @@ def test_ship_of_a_missing_checkpoint_exits_2(tmp_path, capsys) -> None:
     out = tmp_path / "never"
     assert main(["ship", "run", "--checkpoint", str(tmp_path / "no.pt"), "--out", str(out)]) == 2
     assert "not found" in capsys.readouterr().out and not out.exists()
+
+
+def _files(folder: Path) -> dict[str, bytes]:
+    return {f.name: f.read_bytes() for f in sorted(folder.iterdir())}
+
+
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        (["--speeds", "9"], "9 outside the allowed [0, 6] m/s"),
+        (["--speeds", "1,abc"], "'abc' is not a number"),
+        (["--speeds", "nan"], "nan outside the allowed"),
+        (["--eval-seconds", "nan"], "--eval-seconds nan: 0 (skip) or in (3, 3600]"),
+        (["--eval-seconds", "-1"], "--eval-seconds -1.0"),
+        (["--checkpoint", "STAND"], "trained on task 'stand'; use `ship stand`"),
+        (["--checkpoint", "JUNK"], "junk.pt"),
+    ],
+)
+def test_a_refused_ship_leaves_the_folder_as_it_was(
+    checkpoints, tmp_path, capsys, flags, message
+) -> None:
+    """The refusals come before anything is written: a shipped folder is never half replaced."""
+    out = tmp_path / "run"
+    argv = ["ship", "run", "--checkpoint", str(checkpoints["run"]), "--out", str(out)]
+    assert main([*argv, "--eval-seconds", "0"]) == 0
+    before = _files(out)
+    (tmp_path / "junk.pt").write_text("junk")
+    swap = {"STAND": str(checkpoints["stand"]), "JUNK": str(tmp_path / "junk.pt")}
+    capsys.readouterr()
+    assert main([*argv, *(swap.get(f, f) for f in flags)]) == 2
+    assert message in capsys.readouterr().out
+    assert _files(out) == before and not list(tmp_path.glob(".*shipping"))
+
+
+def test_a_ship_that_fails_midway_leaves_the_folder_as_it_was(
+    checkpoints, tmp_path, capsys, monkeypatch
+) -> None:
+    import cassie_dash.analysis.evaluate as E
+
+    out = tmp_path / "run"
+    argv = ["ship", "run", "--checkpoint", str(checkpoints["run"]), "--out", str(out)]
+    assert main([*argv, "--eval-seconds", "0"]) == 0
+    before = _files(out)
+
+    def broken(*a, **k):
+        raise ValueError("the evaluation broke")
+
+    monkeypatch.setattr(E, "evaluate_run", broken)
+    assert main([*argv, "--eval-seconds", "4"]) == 2
+    assert "the evaluation broke" in capsys.readouterr().out
+    assert _files(out) == before and not list(tmp_path.glob(".*shipping"))
+    # a later ship without the checkpoint copy does not leave the previous one behind
+    assert main([*argv, "--eval-seconds", "0", "--no-keep-checkpoint"]) == 0
+    assert not (out / "checkpoint.pt").exists() and "removed" in capsys.readouterr().out
+    (out / "file").write_text("x")
+    assert main([*argv[:-1], str(out / "file"), "--eval-seconds", "0"]) == 2
+    assert "exists and is not a folder" in capsys.readouterr().out

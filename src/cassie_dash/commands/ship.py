@@ -62,6 +62,10 @@ def ship_stand_cmd(argv: list[str], prog: str) -> int:
     return _ship(tyro.cli(ShipStandArgs, args=argv, prog=prog))
 
 
+SHIPPED_FILES = {"policy.pt", "policy.onnx", "meta.json", "metrics.csv", "checkpoint.pt"}
+"""What a ship writes into the folder (other files, e.g. phases.json, are left alone)."""
+
+
 def _eval_stand(out: Path, trials: int) -> dict:
     """The standing evaluation, as `cassie-dash eval stand --json` computes it."""
     from cassie_dash.commands.evaluate import EvalStandArgs, stand_eval
@@ -69,26 +73,95 @@ def _eval_stand(out: Path, trials: int) -> dict:
     return stand_eval(EvalStandArgs(policy=str(out), trials=trials))
 
 
+def _speeds(args: ShipArgs) -> list[float]:
+    """--speeds as numbers in [0, 6] m/s (ValueError naming the bad item)."""
+    out = []
+    for item in args.speeds.split(","):
+        try:
+            v = float(item)
+        except ValueError:
+            raise ValueError(f"--speeds {args.speeds!r}: {item!r} is not a number") from None
+        if not 0.0 <= v <= 6.0:  # also NaN
+            raise ValueError(f"--speeds {args.speeds!r}: {item} outside the allowed [0, 6] m/s")
+        out.append(v)
+    return out
+
+
+def _check(args: ShipArgs | ShipStandArgs, task: str) -> None:
+    """Every refusal before anything is written (ValueError / FileNotFoundError)."""
+    from cassie_dash.learn.checkpoint import load_checkpoint
+
+    ckpt, out = Path(args.checkpoint), Path(args.out)
+    if not ckpt.is_file():
+        raise FileNotFoundError(f"checkpoint {args.checkpoint} not found")
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {args.out}: exists and is not a folder")
+    config = json.loads(load_checkpoint(ckpt)["config_json"])
+    trained = config.get("train", {}).get("task", task)
+    if trained != task:
+        raise ValueError(f"checkpoint {args.checkpoint}: trained on task {trained!r}; use "
+                         f"`ship {trained}`")  # fmt: skip
+    if isinstance(args, ShipStandArgs):
+        if not 0 <= args.trials <= 10_000:
+            raise ValueError(f"--trials {args.trials}: allowed range [0, 10000] (0 skips it)")
+    else:
+        if not (args.eval_seconds == 0 or 3.0 < args.eval_seconds <= 3600):  # also NaN
+            raise ValueError(
+                f"--eval-seconds {args.eval_seconds}: 0 (skip) or in (3, 3600] s (the mean is "
+                "taken after 3 s)"
+            )
+        _speeds(args)
+
+
 def _ship(args: ShipArgs | ShipStandArgs) -> int:
+    """Check, export into a staging folder beside --out, evaluate there, then move the files
+    into --out: a refused or failed ship leaves the folder as it was."""
+    task = "stand" if isinstance(args, ShipStandArgs) else "run"
+    try:
+        _check(args, task)
+    except (ValueError, FileNotFoundError) as e:
+        print(f"error: {e}")
+        return 2
+    out = Path(args.out)
+    stage = out.parent / f".{out.name}.shipping"
+    shutil.rmtree(stage, ignore_errors=True)
+    try:
+        _build(args, stage)
+        out.mkdir(parents=True, exist_ok=True)
+        written = sorted(stage.iterdir())
+        for f in written:
+            f.replace(out / f.name)  # same filesystem: each file swaps whole
+        for name in sorted(SHIPPED_FILES - {f.name for f in written}):
+            if (out / name).exists():  # the previous ship's, not this policy's
+                (out / name).unlink()
+                print(f"removed {out / name}: left from the previous ship, not written by this one")
+    except (ValueError, FileNotFoundError) as e:
+        print(f"error: {e} ({args.out} is unchanged)")
+        return 2
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    meta = json.loads((out / "meta.json").read_text())
+    print(f"shipped {Path(args.checkpoint).name} -> {out} (samples {meta.get('samples')})")
+    return 0
+
+
+def _build(args: ShipArgs | ShipStandArgs, stage: Path) -> None:
     from cassie_dash.analysis.evaluate import as_dicts, evaluate_run
     from cassie_dash.learn.policy import Policy, export_policy
 
     ckpt = Path(args.checkpoint).resolve()
-    if not ckpt.exists():
-        print(f"error: checkpoint {args.checkpoint} not found")
-        return 2
-    out = Path(args.out)
-    export_policy(ckpt, out)
-    meta_path = out / "meta.json"
+    export_policy(ckpt, stage)
+    meta_path = stage / "meta.json"
     meta = json.loads(meta_path.read_text())
-    if isinstance(args, ShipStandArgs) and args.trials > 0:
-        res = _eval_stand(out, args.trials)
-        _table([res])
-        meta["eval"] = {"command": f"cassie-dash eval stand --trials {args.trials}", **res}
-    elif isinstance(args, ShipArgs) and args.eval_seconds > 0:
-        speeds = [float(s) for s in args.speeds.split(",")]
+    if isinstance(args, ShipStandArgs):
+        if args.trials > 0:
+            res = _eval_stand(stage, args.trials)
+            _table([res])
+            meta["eval"] = {"command": f"cassie-dash eval stand --trials {args.trials}", **res}
+    elif args.eval_seconds > 0:
+        speeds = _speeds(args)
         rows = as_dicts(
-            evaluate_run(Policy.load(out), speeds, seconds=args.eval_seconds, progress=True)
+            evaluate_run(Policy.load(stage), speeds, seconds=args.eval_seconds, progress=True)
         )
         _table(rows)
         meta["eval"] = {
@@ -100,8 +173,6 @@ def _ship(args: ShipArgs | ShipStandArgs) -> int:
     atomic_write_text(meta_path, json.dumps(meta, indent=2))
     metrics = ckpt.parent / "metrics.csv"
     if metrics.exists():
-        atomic_write(out / "metrics.csv", lambda tmp: shutil.copyfile(metrics, tmp))
+        atomic_write(stage / "metrics.csv", lambda tmp: shutil.copyfile(metrics, tmp))
     if args.keep_checkpoint:
-        atomic_write(out / "checkpoint.pt", lambda tmp: shutil.copyfile(ckpt, tmp))
-    print(f"shipped {ckpt.name} -> {out} (samples {meta.get('samples')})")
-    return 0
+        atomic_write(stage / "checkpoint.pt", lambda tmp: shutil.copyfile(ckpt, tmp))
