@@ -9,6 +9,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import pytest
+import torch
 
 from cassie_dash.cli import main
 from cassie_dash.learn.checkpoint import load_checkpoint
@@ -118,3 +119,22 @@ def test_a_resume_that_cannot_continue_is_refused(
     assert main(["train", command, *TINY, "--out", str(out), "--resume", path]) == 2
     assert msg in capsys.readouterr().out
     assert not out.exists()
+
+
+def test_what_stops_a_run_is_said_before_anything_is_built(trained, tmp_path, capsys) -> None:
+    """A file as --out, a folder that holds a run, a device that is not here, mini-batches
+    that do not divide the worlds: exit 2 with the flags to change, no traceback."""
+    (tmp_path / "file").write_text("x")
+    cases = [
+        (["--out", str(tmp_path / "file")], "exists and is not a folder"),
+        (["--out", str(trained.parent)], "already holds a run: --resume"),
+        (["--device", "bogus"], "not a torch device"),
+        (["--ppo.num-mini-batches", "3"], "num_envs=4 must divide by num_mini_batches=3"),
+    ]
+    if not torch.cuda.is_available():
+        cases.append((["--device", "cuda"], "no CUDA device on this machine"))
+    for flags, message in cases:
+        out = ["--out", str(tmp_path / "new")] if "--out" not in flags else []
+        assert main(["train", "run", *TINY, "--envs", "4", *out, *flags]) == 2
+        assert message in capsys.readouterr().out
+        assert not (tmp_path / "new").exists()

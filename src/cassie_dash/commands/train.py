@@ -147,9 +147,43 @@ class TrainStandArgs(_TrainArgs):
     """Task config; any field can be overridden, e.g. --task.height 0.95."""
 
 
+def preflight(args: TrainRunArgs | TrainStandArgs) -> str | None:
+    """What stops this run before anything is built (None: nothing): the run folder, the
+    device, the PPO mini-batches against the worlds."""
+    import torch
+
+    from cassie_dash.learn.checkpoint import LATEST
+
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        return f"--out {args.out}: exists and is not a folder"
+    held = (out / LATEST).exists() or (out / "metrics.csv").exists()
+    if held and args.resume is None and not args.overwrite:
+        resume = f"--resume {out / LATEST} goes on with it, " if (out / LATEST).exists() else ""
+        return (
+            f"--out {args.out} already holds a run: {resume}--overwrite starts it again (its "
+            "curve is dropped), or give another --out"
+        )
+    try:
+        dev = torch.device(args.device)
+    except RuntimeError:
+        return f"--device {args.device!r}: not a torch device (cpu, cuda, cuda:0, ...)"
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        return f"--device {args.device}: no CUDA device on this machine (use --device cpu)"
+    try:
+        args.ppo.validate(args.envs)
+    except ValueError as e:
+        return f"{e} (--envs {args.envs}, --ppo.num-mini-batches {args.ppo.num_mini_batches})"
+    return None
+
+
 def _train(name: str, args: TrainRunArgs | TrainStandArgs) -> int:
     from cassie_dash.learn.runner import Runner
 
+    refused = preflight(args)
+    if refused:
+        print(f"train {name}: {refused}")
+        return 2
     task_cfg = replace(args.task, num_envs=args.envs, nthread=args.threads, seed=args.seed)
     lib = getattr(task_cfg, "pose_library", None)
     if lib and not Path(lib).exists():
