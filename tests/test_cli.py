@@ -6,6 +6,7 @@ import json
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 import torch
@@ -78,9 +79,16 @@ def test_eval_run_bad_input(random_policy: str, capsys) -> None:
         (["--episodes", "0"], "episodes=0: allowed range [1, 100000]"),
         (["--physics-dt", "0"], "physics_dt=0.0 s"),
         (["--physics-dt", "0.0007"], "whole multiple"),
+        (["--ratio-delta", "nan"], "--ratio-delta nan: allowed range [-0.9, 0.9]"),
+        (["--freq-delta", "5"], "--freq-delta 5.0: allowed range [-2.5, 2.5]"),
+        (["--speeds", "1,,2"], "--speeds '1,,2': expected comma-separated numbers"),
     ):
         assert main(["eval", "run", "--policy", random_policy, "--speeds", "1", *flags]) == 2
         assert msg in capsys.readouterr().out
+    bad = Path(random_policy).parent / "bad.json"
+    bad.write_text("{not json")
+    assert main(["eval", "run", "--policy", random_policy, "--schedule", str(bad)]) == 2
+    assert f"schedule file {bad}: not a JSON file" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize(

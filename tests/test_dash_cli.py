@@ -148,6 +148,20 @@ def test_bad_input_exits_2(policies, tmp_path, capsys) -> None:
         main(["dash", "--speed", "7"])
     assert e.value.code == 2
     assert "speed=7.0 m/s: allowed range (0, 5]" in capsys.readouterr().err
+    # outputs that cannot be written are refused before the simulation that fills them
+    (tmp_path / "file").write_text("x")
+    for argv, message in (
+        (["dash", "--out", str(tmp_path / "file")], "exists and is not a folder"),
+        (["phases", "--out", str(tmp_path)], "is a folder; give a file name"),
+        (["poses", "--out", str(tmp_path / "file" / "p.npz")], "is a file, not a folder"),
+        (["poses", "--every", "1000"], "every=1000: at most the 320 steps"),
+    ):
+        assert main(argv) == 2
+        assert message in capsys.readouterr().err
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    assert main(["dash", "--phases", str(bad)]) == 2
+    assert f"phases file {bad}: not a JSON file" in capsys.readouterr().err
     missing = tmp_path / "no-stand"
     argv = ["dash", "--run-policy", policies["run"], "--stand-policy", str(missing)]
     assert main(argv) == 2

@@ -193,3 +193,14 @@ def test_mechanics_bad_schedule_exits_2(tmp_path, capsys, monkeypatch) -> None:
         mechanics_main(["--quick", "--force-off", "60"], policy=FakePolicy())
     assert exc.value.code == 2
     assert "force_off=60" in capsys.readouterr().err
+    for flags, message in (
+        (["--saturation", "nan"], "saturation=nan"),
+        (["--ramp", "300"], "ramp=300: allowed range"),
+        (["--max-worlds", "0"], "max_worlds=0"),
+    ):
+        with pytest.raises(SystemExit) as exc:
+            mechanics_main(flags, policy=FakePolicy())
+        assert exc.value.code == 2 and message in capsys.readouterr().err
+    (tmp_path / "f").write_text("x")
+    assert mechanics_main(["--quick", "--out", str(tmp_path / "f")], policy=FakePolicy()) == 2
+    assert "exists and is not a folder" in capsys.readouterr().err

@@ -184,7 +184,11 @@ def test_search_quick_cli_writes_the_four_outputs(tmp_path, capsys) -> None:
     [
         (["--speed-max", "6"], "speed 5.5 m/s: outside the policy's trained range [0, 5]"),
         (["--speed-min", "3", "--speed-max", "2"], "empty speed grid"),
-        (["--ratio-points", "0"], "grid points 0"),
+        (["--ratio-points", "0"], "ratio_points=0: allowed range [1, 101]"),
+        (["--ratio-points", "100000"], "ratio_points=100000"),
+        (["--top-k", "100"], "top_k=100: more than the 81 combinations"),
+        (["--freq-offset", "inf"], "freq_offset=inf: allowed range (0, 2.5]"),
+        (["--speed-min", "nan"], "speed_min=nan: need a finite speed"),
         (["--policy", "/nonexistent/policy"], "not found"),
         (["--physics-dt", "0"], "physics_dt=0.0 s"),
         (["--physics-dt", "0.0007"], "whole multiple"),
@@ -194,6 +198,12 @@ def test_search_bad_input_exits_2(tmp_path, capsys, argv, message) -> None:
     pol = None if "--policy" in argv else FakePolicy()
     assert search_main([*argv, "--out", str(tmp_path)], policy=pol) == 2
     assert message in capsys.readouterr().err
+
+
+def test_search_into_a_file_is_refused_before_the_search(tmp_path, capsys) -> None:
+    (tmp_path / "f").write_text("x")
+    assert search_main(["--quick", "--out", str(tmp_path / "f")], policy=FakePolicy()) == 2
+    assert "exists and is not a folder" in capsys.readouterr().err
 
 
 def test_ray_address_without_ray_is_a_clear_error(tmp_path, capsys) -> None:

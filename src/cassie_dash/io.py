@@ -29,3 +29,29 @@ def atomic_write(path: str | os.PathLike, write: Callable[[str], None]) -> Path:
 def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
     """Write `text` to `path` atomically."""
     return atomic_write(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
+
+
+def check_out(path: str | os.PathLike, kind: str, flag: str = "--out") -> None:
+    """Refuse an output path that cannot be written, before the work that fills it: a folder
+    (`kind` "dir") that is a file, a file (`kind` "file") that is a folder, or either below a
+    file (ValueError naming the flag and the path)."""
+    p = Path(path)
+    if kind == "dir" and p.exists() and not p.is_dir():
+        raise ValueError(f"{flag} {path}: exists and is not a folder")
+    if kind == "file" and p.is_dir():
+        raise ValueError(f"{flag} {path}: is a folder; give a file name")
+    for parent in p.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise ValueError(f"{flag} {path}: {parent} is a file, not a folder")
+            break
+
+
+def read_json(path: str | os.PathLike, what: str) -> object:
+    """Parse a JSON file; a file that is not JSON is a ValueError naming `what` and the path."""
+    import json
+
+    try:
+        return json.loads(Path(path).read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise ValueError(f"{what} {path}: not a JSON file ({e})") from None

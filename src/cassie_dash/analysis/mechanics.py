@@ -25,6 +25,7 @@ from cassie_dash.analysis.events import (
 )
 from cassie_dash.analysis.rollout import ActorPolicy, Trace, rollout
 from cassie_dash.analysis.search import check_speeds, speed_values
+from cassie_dash.checks import check_ranges
 from cassie_dash.model.constants import MOTOR_NAMES
 
 __all__ = ["METRICS", "WEIGHT", "EventConfig", "MechanicsConfig", "run_mechanics"]
@@ -59,6 +60,18 @@ class MechanicsConfig:
     """Physics step [s]."""
     events: EventConfig = field(default_factory=EventConfig)
     """Contact detection."""
+
+    def __post_init__(self) -> None:
+        checks = {
+            "settle": (self.settle, 1, 100_000),
+            "ramp": (self.ramp, 0, self.settle),  # the window starts at the target speed
+            "window": (self.window, 1, 100_000),
+            "hold": (self.hold, 1, 100),
+            "saturation": (self.saturation, 0.0, 1.0),
+            "max_worlds": (self.max_worlds, 1, 100_000),
+            "nthread": (self.nthread, 1, 1024),
+        }
+        check_ranges("MechanicsConfig", checks, open_low=("saturation",))
 
     @classmethod
     def quick(cls, **overrides: Any) -> MechanicsConfig:

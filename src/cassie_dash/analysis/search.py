@@ -113,6 +113,9 @@ class SearchConfig:
 # --- the grid ------------------------------------------------------------------------------
 def speed_values(lo: float, hi: float, step: float) -> np.ndarray:
     """lo, lo + step, ... up to hi (inclusive within 1e-9); ValueError if empty."""
+    for name, v in (("speed_min", lo), ("speed_max", hi), ("speed_step", step)):
+        if not math.isfinite(v):
+            raise ValueError(f"{name}={v}: need a finite speed [m/s]")
     if not step > 0:
         raise ValueError(f"speed step {step}: must be > 0 m/s")
     if hi < lo:
@@ -336,6 +339,18 @@ def simulate_grid(
 def validate(cfg: SearchConfig, allowed: tuple[float, float]) -> None:
     """ValueError on settings that cannot make a search."""
     check_speeds(speed_values(cfg.speed_min, cfg.speed_max, cfg.speed_step).tolist(), allowed)
+    for name in ("ratio_points", "freq_points"):
+        if not 1 <= getattr(cfg, name) <= 101:
+            raise ValueError(f"SearchConfig.{name}={getattr(cfg, name)}: allowed range [1, 101]")
+    if not 0 < cfg.ratio_offset <= 0.9:  # also NaN
+        raise ValueError(f"SearchConfig.ratio_offset={cfg.ratio_offset}: allowed range (0, 0.9]")
+    if not 0 < cfg.freq_offset <= 2.5:
+        raise ValueError(f"SearchConfig.freq_offset={cfg.freq_offset}: allowed range (0, 2.5] Hz")
+    if cfg.top_k > cfg.ratio_points * cfg.freq_points:
+        raise ValueError(
+            f"SearchConfig.top_k={cfg.top_k}: more than the {cfg.ratio_points * cfg.freq_points} "
+            "combinations per speed"
+        )
     for name, lo in (("window", 1), ("settle_min", 1), ("settle_max", 1), ("top_k", 1)):
         if getattr(cfg, name) < lo:
             raise ValueError(f"SearchConfig.{name}={getattr(cfg, name)}: need >= {lo}")

@@ -17,6 +17,7 @@ import tyro
 from cassie_dash.analysis.mechanics import MechanicsConfig
 from cassie_dash.analysis.search import SearchConfig
 from cassie_dash.cli import command, emit_json
+from cassie_dash.io import check_out
 
 DEFAULT_SEARCH_DIR = "runs/search"
 """Where `search` writes and `mechanics` looks for search results by default."""
@@ -98,6 +99,7 @@ def search_main(argv: list[str], prog: str = "cassie-dash search", policy: Any =
             keep = ("speed_min", "speed_max", "speed_step", "ratio_points", "freq_points")
             keep += ("settle_min", "settle_max", "window")
             cfg = replace(cfg, **{k: getattr(q, k) for k in keep})
+        check_out(args.out, "dir")
         fitted_on = None  # a policy object passed in has no file to record
         if policy is None:
             policy = load_policy(args.policy)
@@ -141,7 +143,6 @@ def _find(given: str | None, defaults: tuple[str, ...], what: str) -> Path | Non
 
 def load_inputs(args: MechanicsArgs) -> tuple[Any, dict | None, list[str]]:
     """(fitted schedule or None, top-5 columns or None, notes on what was used)."""
-    import json
 
     from cassie_dash.analysis.figures import read_table
     from cassie_dash.gait.schedule import Polynomial, fitted_on
@@ -155,10 +156,7 @@ def load_inputs(args: MechanicsArgs) -> tuple[Any, dict | None, list[str]]:
     )
     fitted = None
     if sched_path is not None:
-        try:
-            fitted = Polynomial.load(sched_path)
-        except json.JSONDecodeError as e:
-            raise ValueError(f"schedule file {sched_path}: not JSON ({e})") from e
+        fitted = Polynomial.load(sched_path)
         notes.append(f"fitted schedule: {sched_path}")
         other = measured_on_other(fitted_on(str(sched_path)), args.policy, str(sched_path))
         notes += [other] if other else []
@@ -184,6 +182,7 @@ def mechanics_main(argv: list[str], prog: str = "cassie-dash mechanics", policy:
             q = MechanicsConfig.quick()
             keep = ("speed_min", "speed_max", "speed_step", "settle", "ramp", "window")
             cfg = replace(cfg, **{k: getattr(q, k) for k in keep})
+        check_out(args.out, "dir")
         fitted, top5, notes = load_inputs(args)
         policy = policy if policy is not None else load_policy(args.policy)
         res = run_mechanics(policy, cfg, args.out, fitted, top5, True, args.ray_address)

@@ -20,6 +20,7 @@ import tyro
 
 from cassie_dash.cli import _table, command, emit_json
 from cassie_dash.dash.controller import EVENTS, DashConfig
+from cassie_dash.io import check_out
 
 BAD_INPUT = 2
 
@@ -87,6 +88,7 @@ def _phases(args: PhasesArgs) -> int:
         steps=args.steps, settle_steps=args.settle, worlds=args.worlds, seed=args.seed,
         nthread=args.threads, stop_freq=args.stop_freq,
     )  # fmt: skip
+    check_out(args.out, "file")
     policy = _load_run_policy(args.policy)
     est, tr = measure_phases(policy, cfg, progress=True)
     regen = (
@@ -166,6 +168,7 @@ def poses_cmd(argv: list[str], prog: str) -> int:
 def _poses(args: PosesArgs) -> int:
     from cassie_dash.dash.poses import PoseConfig, collect_poses, save_poses
 
+    check_out(args.out, "file")
     cfg = PoseConfig(
         steps=args.steps, every=args.every, repeats=args.repeats, seed=args.seed,
         nthread=args.threads, stop_freq=args.stop_freq, dr=args.dr,
@@ -256,6 +259,7 @@ def _dash(args: DashArgs) -> int:
     from cassie_dash.gait.schedule import resolve
     from cassie_dash.learn.interface import warn_other_policy
 
+    check_out(args.out, "dir")
     cfg = args.dash
     study = "--study-stop" if args.study_stop else "--study-speed" if args.study_speed else None
     if study and args.video:

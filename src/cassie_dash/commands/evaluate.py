@@ -57,10 +57,17 @@ def eval_run_cmd(argv: list[str], prog: str) -> int:
     from cassie_dash.learn.policy import Policy
 
     try:
-        speeds = [float(s) for s in args.speeds.split(",") if s.strip()]
+        speeds = [float(s) for s in args.speeds.split(",")]
     except ValueError:
         print(f"--speeds {args.speeds!r}: expected comma-separated numbers, e.g. 0,1,2")
         return 2
+    for flag, v, lim in (
+        ("--ratio-delta", args.ratio_delta, 0.9),
+        ("--freq-delta", args.freq_delta, 2.5),
+    ):
+        if not -lim <= v <= lim:  # also NaN
+            print(f"error: {flag} {v}: allowed range [-{lim}, {lim}] (the schedule's whole range)")
+            return 2
     if not args.randomization.enabled:
         print("error: --randomization.no-enabled: randomization is switched by --dr (on) or")
         print("its absence (off); --randomization.FIELD LO HI only sets the ranges")
@@ -154,8 +161,10 @@ def stand_eval(args: EvalStandArgs) -> dict:
         if not Path(p).exists():
             hint = " (--phases none: random starts only)" if p == args.phases else ""
             raise FileNotFoundError(f"{p} not found{hint}")
-    if args.trials < 1:
-        raise ValueError(f"--trials {args.trials}: need at least 1")
+    if not 1 <= args.trials <= 10_000:
+        raise ValueError(f"--trials {args.trials}: allowed range [1, 10000]")
+    if not 0 < args.nominal_seconds <= 3600:  # also NaN
+        raise ValueError(f"--nominal-seconds {args.nominal_seconds}: allowed range (0, 3600] s")
     policy = Policy.load(args.policy)
     lib = load_pose_library(args.library)
     apex = None

@@ -35,7 +35,7 @@ import torch
 from cassie_dash.checks import check_ranges
 from cassie_dash.gait import clock
 from cassie_dash.gait.schedule import FREQ_RANGE
-from cassie_dash.io import atomic_write_text
+from cassie_dash.io import atomic_write_text, read_json
 
 PHASES_FORMAT = "cassie_dash.phases/1"
 MIN_SWINGS = 3
@@ -133,7 +133,7 @@ class GaitPhases:
                 f"phases file {path} is missing: make it with "
                 f"`cassie-dash phases --policy POLICY --out {path}`"
             )
-        raw = json.loads(path.read_text())
+        raw = read_json(path, "phases file")
         if not isinstance(raw, dict) or raw.get("format") != PHASES_FORMAT:
             raise ValueError(f"{path}: not a phases file (format {PHASES_FORMAT!r})")
         for key in ("start_phase", "apex_phase"):

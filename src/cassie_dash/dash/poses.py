@@ -64,7 +64,16 @@ class PoseConfig:
         }
         check_ranges("PoseConfig", checks)
         if not 0 <= self.settle_steps < self.steps:
-            raise ValueError(f"PoseConfig.settle_steps={self.settle_steps}: range [0, steps)")
+            raise ValueError(
+                f"PoseConfig.settle_steps={self.settle_steps}: range [0, steps) (steps "
+                f"{self.steps}: --steps must exceed {self.settle_steps})"
+            )
+        if self.every > self.steps - self.settle_steps:
+            raise ValueError(
+                f"PoseConfig.every={self.every}: at most the {self.steps - self.settle_steps} "
+                f"steps sampled per world (steps {self.steps} - settle {self.settle_steps}), "
+                "else a world gives at most one pose"
+            )
 
 
 def collect_poses(

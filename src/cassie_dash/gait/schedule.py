@@ -17,7 +17,7 @@ from typing import Any, Protocol
 
 import torch
 
-from cassie_dash.io import atomic_write_text
+from cassie_dash.io import atomic_write_text, read_json
 
 RATIO_RANGE = (0.05, 0.95)
 """Valid swing ratios [-]."""
@@ -88,7 +88,7 @@ class Polynomial:
     @classmethod
     def load(cls, path: str | Path) -> Polynomial:
         """Read a schedule JSON; wrong or missing fields give a clear error."""
-        raw = json.loads(Path(path).read_text())
+        raw = read_json(path, "schedule file")
         need = {"ratio_coef", "freq_coef", "speed_range"}
         if not isinstance(raw, dict) or not need <= set(raw):
             got = sorted(raw) if isinstance(raw, dict) else type(raw).__name__
@@ -148,7 +148,7 @@ class Interpolated:
 
 def load(path: str | Path) -> Polynomial | Interpolated:
     """Read a schedule JSON of either kind (told apart by its fields)."""
-    raw = json.loads(Path(path).read_text())
+    raw = read_json(path, "schedule file")
     if isinstance(raw, dict) and "speeds" in raw:
         need = {"speeds", "ratio", "freq"}
         if not need <= set(raw) or set(raw) - need - {"name", "policy"}:
@@ -199,5 +199,5 @@ def fitted_on(spec: str | None, default_dir: Path | None = None) -> dict | None:
     path = schedule_path(spec, default_dir)
     if path is None:
         return None
-    raw = json.loads(path.read_text())
+    raw = read_json(path, "schedule file")
     return raw.get("policy") if isinstance(raw, dict) else None

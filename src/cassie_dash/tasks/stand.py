@@ -10,6 +10,7 @@ See `CassieEnv` for the order of operations inside a step.
 
 from __future__ import annotations
 
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -80,8 +81,11 @@ def mirrored_library(lib: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
 
 def load_pose_library(path: str | Path) -> dict[str, torch.Tensor]:
     """Read an .npz pose library (qpos (K, 35), qvel (K, 32), phase (K,), ...)."""
-    with np.load(path, allow_pickle=False) as z:
-        lib = {k: torch.tensor(z[k], dtype=torch.float32) for k in z.files}
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            lib = {k: torch.tensor(z[k], dtype=torch.float32) for k in z.files}
+    except (ValueError, OSError, zipfile.BadZipFile, AttributeError) as e:
+        raise ValueError(f"pose library {path}: not an .npz of arrays ({e})") from None
     for key, dim in (("qpos", 35), ("qvel", 32)):
         if key not in lib or lib[key].ndim != 2 or lib[key].shape[1] != dim:
             raise ValueError(f"pose library {path}: needs '{key}' of shape (K, {dim})")
