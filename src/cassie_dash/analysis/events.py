@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cassie_dash.checks import check_ranges
 from cassie_dash.model.constants import JOINT_TORQUE_LIMIT, NOLOAD_SPEED_JOINT, TOTAL_MASS
 
 WEIGHT = TOTAL_MASS * 9.81
@@ -52,8 +53,12 @@ class EventConfig:
             raise ValueError(
                 f"force_off={self.force_off}, force_on={self.force_on}: need 0 <= off <= on"
             )
-        if self.min_contact_s < 0 or self.min_gap_s < 0 or self.stride_tolerance <= 0:
-            raise ValueError("min_contact_s, min_gap_s must be >= 0 and stride_tolerance > 0")
+        checks = {
+            "min_contact_s": (self.min_contact_s, 0.0, 10.0),
+            "min_gap_s": (self.min_gap_s, 0.0, 10.0),
+            "stride_tolerance": (self.stride_tolerance, 0.0, 10.0),
+        }
+        check_ranges("EventConfig", checks, open_low=("stride_tolerance",))
 
 
 def hysteresis(force: np.ndarray, on: float, off: float) -> np.ndarray:
