@@ -57,6 +57,8 @@ def test_policies_trained_on_different_gains_cannot_share_a_world() -> None:
     assert policy_model([default, StubPolicy(None)]).kp == tuple(C.KP.tolist())
     with pytest.raises(ValueError, match="trained with different model.kp"):
         make_dash_env(2, nthread=1, policies=[custom, default])
+    with pytest.raises(ValueError, match=r"\['model'\] are the dash's own"):
+        make_dash_env(2, nthread=1, model=ModelConfig())
     roles = {"running policy": custom, "standing policy": default}
     with pytest.raises(ValueError, match="the running policy and the standing policy were"):
         make_dash_env(2, nthread=1, policies=roles)

@@ -51,6 +51,12 @@ def make_dash_env(
     from cassie_dash.model.mjcf import ModelConfig
     from cassie_dash.tasks.run import RunTask
 
+    fixed = sorted({"model", "substeps"} & set(overrides))
+    if fixed:
+        raise ValueError(
+            f"make_dash_env: {fixed} are the dash's own (2 kHz physics, the policies' PD "
+            "interface), not overridable"
+        )
     cfg = eval_config(n, dr=dr, seed=seed, nthread=nthread, **overrides)
     model = policy_model(policies, ModelConfig(timestep=0.0005))
     env = RunTask(replace(cfg, substeps=50, model=model))
