@@ -137,6 +137,9 @@ def test_a_schedule_records_the_policy_it_was_searched_on(tmp_path, capsys) -> N
         err = capsys.readouterr().err
         assert "was measured on another policy file" in err and str(other) in err
     assert fitted_on("hand") is None and schedule_path("hand") is None
+    odd = json.loads((tmp_path / "fit.json").read_text()) | {"policy": "policies/run"}
+    (tmp_path / "odd.json").write_text(json.dumps(odd))  # a hand-edited record: ignored
+    assert fitted_on(str(tmp_path / "odd.json")) is None
     # the shipped ones were searched on the shipped running policy
     assert fitted_on("optimized")["sha256"] == policy_sha256(
         schedule_path("optimized").parent / "run"

@@ -50,10 +50,17 @@ def test_ship_stand_records_the_standing_evaluation(checkpoints, tmp_path, capsy
     argv = ["ship", "stand", "--checkpoint", str(checkpoints["stand"]), "--out", str(out)]
     assert main([*argv, "--trials", "1"]) == 0  # the shipped pose library and phases
     ev = json.loads((out / "meta.json").read_text())["eval"]
-    assert ev["command"] == "cassie-dash eval stand --trials 1" and ev["trials"] == 1
+    assert (
+        ev["command"].startswith("cassie-dash eval stand --trials 1 --library")
+        and ev["trials"] == 1
+    )
     assert {"success_apex", "success_random", "nominal_held_s"} <= set(ev)
     assert main([*argv, "--trials", "0"]) == 0
     assert json.loads((out / "meta.json").read_text())["eval"]["status"] == "not evaluated"
+    before = _files(out)
+    assert main([*argv, "--trials", "1", "--phases", str(tmp_path / "none.json")]) == 2
+    assert "none.json not found: the standing evaluation needs it" in capsys.readouterr().out
+    assert _files(out) == before
     with pytest.raises(SystemExit) as e:  # a run-only flag: refused, not ignored
         main([*argv, "--eval-seconds", "0"])
     assert e.value.code == 2 and "--eval-seconds" in capsys.readouterr().err
@@ -94,7 +101,7 @@ def test_a_refused_ship_leaves_the_folder_as_it_was(
     capsys.readouterr()
     assert main([*argv, *(swap.get(f, f) for f in flags)]) == 2
     assert message in capsys.readouterr().out
-    assert _files(out) == before and not list(tmp_path.glob(".*shipping"))
+    assert _files(out) == before and not (out / ".shipping").exists()
 
 
 def test_a_ship_that_fails_midway_leaves_the_folder_as_it_was(
@@ -113,10 +120,22 @@ def test_a_ship_that_fails_midway_leaves_the_folder_as_it_was(
     monkeypatch.setattr(E, "evaluate_run", broken)
     assert main([*argv, "--eval-seconds", "4"]) == 2
     assert "the evaluation broke" in capsys.readouterr().out
-    assert _files(out) == before and not list(tmp_path.glob(".*shipping"))
-    # a later ship without the checkpoint copy does not leave the previous one behind
+    assert _files(out) == before and not (out / ".shipping").exists()
+    # re-shipping from the folder's own checkpoint keeps it where it is
+    again = ["ship", "run", "--checkpoint", str(out / "checkpoint.pt"), "--out", str(out)]
+    assert main([*again, "--eval-seconds", "0", "--no-keep-checkpoint"]) == 0
+    assert (out / "checkpoint.pt").is_file() and not (out / "checkpoint.pt.previous").exists()
+    # a ship without the checkpoint copy sets the previous ship's aside, not beside the new one
     assert main([*argv, "--eval-seconds", "0", "--no-keep-checkpoint"]) == 0
-    assert not (out / "checkpoint.pt").exists() and "removed" in capsys.readouterr().out
+    assert not (out / "checkpoint.pt").exists() and (out / "checkpoint.pt.previous").is_file()
+    assert "renamed to checkpoint.pt.previous" in capsys.readouterr().out
     (out / "file").write_text("x")
-    assert main([*argv[:-1], str(out / "file"), "--eval-seconds", "0"]) == 2
-    assert "exists and is not a folder" in capsys.readouterr().out
+    for bad, message in (
+        (out / "file", "exists and is not a folder"),
+        (out / "file" / "x", "is a file"),
+    ):
+        assert main([*argv[:-1], str(bad), "--eval-seconds", "0"]) == 2
+        assert message in capsys.readouterr().out
+    # a failed first ship leaves no folder behind
+    assert main([*argv[:-1], str(tmp_path / "new"), "--eval-seconds", "4"]) == 2
+    assert not (tmp_path / "new").exists()

@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import json
 import shutil
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import tyro
 
 from cassie_dash.cli import _table, command
-from cassie_dash.io import atomic_write, atomic_write_text
+from cassie_dash.io import atomic_write, atomic_write_text, check_out
 
 
 @dataclass
@@ -55,6 +55,11 @@ class ShipStandArgs(ShipBase):
     """Policy folder to (re)write."""
     trials: int = 50
     """Trials per start kind of the stored standing evaluation (0 skips it)."""
+    library: str = "policies/poses.npz"
+    """Pose library of the evaluation's starts (as `eval stand --library`)."""
+    phases: str = "policies/run/phases.json"
+    """The running policy's phases, for the apex starts (as `eval stand --phases`; none:
+    random starts only)."""
 
 
 @command("ship stand")
@@ -66,11 +71,12 @@ SHIPPED_FILES = {"policy.pt", "policy.onnx", "meta.json", "metrics.csv", "checkp
 """What a ship writes into the folder (other files, e.g. phases.json, are left alone)."""
 
 
-def _eval_stand(out: Path, trials: int) -> dict:
+def _eval_stand(out: Path, args: ShipStandArgs) -> dict:
     """The standing evaluation, as `cassie-dash eval stand --json` computes it."""
     from cassie_dash.commands.evaluate import EvalStandArgs, stand_eval
 
-    return stand_eval(EvalStandArgs(policy=str(out), trials=trials))
+    ev = EvalStandArgs(policy=str(out), library=args.library, phases=args.phases)
+    return stand_eval(replace(ev, trials=args.trials))
 
 
 def _speeds(args: ShipArgs) -> list[float]:
@@ -91,11 +97,10 @@ def _check(args: ShipArgs | ShipStandArgs, task: str) -> None:
     """Every refusal before anything is written (ValueError / FileNotFoundError)."""
     from cassie_dash.learn.checkpoint import load_checkpoint
 
-    ckpt, out = Path(args.checkpoint), Path(args.out)
+    ckpt = Path(args.checkpoint)
     if not ckpt.is_file():
         raise FileNotFoundError(f"checkpoint {args.checkpoint} not found")
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"--out {args.out}: exists and is not a folder")
+    check_out(args.out, "dir")
     config = json.loads(load_checkpoint(ckpt)["config_json"])
     trained = config.get("train", {}).get("task", task)
     if trained != task:
@@ -104,6 +109,13 @@ def _check(args: ShipArgs | ShipStandArgs, task: str) -> None:
     if isinstance(args, ShipStandArgs):
         if not 0 <= args.trials <= 10_000:
             raise ValueError(f"--trials {args.trials}: allowed range [0, 10000] (0 skips it)")
+        needs = [args.library] + ([] if args.phases.lower() == "none" else [args.phases])
+        for f in needs if args.trials > 0 else []:
+            if not Path(f).is_file():
+                raise FileNotFoundError(
+                    f"{f} not found: the standing evaluation needs it (--library / --phases, "
+                    "--phases none for random starts only, or --trials 0 to skip it)"
+                )
     else:
         if not (args.eval_seconds == 0 or 3.0 < args.eval_seconds <= 3600):  # also NaN
             raise ValueError(
@@ -123,26 +135,40 @@ def _ship(args: ShipArgs | ShipStandArgs) -> int:
         print(f"error: {e}")
         return 2
     out = Path(args.out)
-    stage = out.parent / f".{out.name}.shipping"
+    created = not out.exists()
+    out.mkdir(parents=True, exist_ok=True)
+    stage = out / ".shipping"  # inside: the moves below stay on one filesystem
     shutil.rmtree(stage, ignore_errors=True)
+    built = False
     try:
         _build(args, stage)
-        out.mkdir(parents=True, exist_ok=True)
-        written = sorted(stage.iterdir())
-        for f in written:
-            f.replace(out / f.name)  # same filesystem: each file swaps whole
-        for name in sorted(SHIPPED_FILES - {f.name for f in written}):
-            if (out / name).exists():  # the previous ship's, not this policy's
-                (out / name).unlink()
-                print(f"removed {out / name}: left from the previous ship, not written by this one")
+        built = True
     except (ValueError, FileNotFoundError) as e:
         print(f"error: {e} ({args.out} is unchanged)")
         return 2
+    finally:
+        if not built:
+            shutil.rmtree(out if created else stage, ignore_errors=True)
+    try:
+        written = sorted(f for f in stage.iterdir() if f.is_file())
+        for f in written:
+            f.replace(out / f.name)  # each file swaps whole
+        _set_aside(out, SHIPPED_FILES - {f.name for f in written}, Path(args.checkpoint))
     finally:
         shutil.rmtree(stage, ignore_errors=True)
     meta = json.loads((out / "meta.json").read_text())
     print(f"shipped {Path(args.checkpoint).name} -> {out} (samples {meta.get('samples')})")
     return 0
+
+
+def _set_aside(out: Path, names: set[str], ckpt: Path) -> None:
+    """Rename the previous ship's files this ship did not rewrite to NAME.previous (kept, but
+    not taken for this policy's); the checkpoint being shipped stays where it is."""
+    for name in sorted(names):
+        f = out / name
+        if f.exists() and f.resolve() != ckpt.resolve():
+            f.replace(out / f"{name}.previous")
+            print(f"{f} was the previous ship's: renamed to {name}.previous")
 
 
 def _build(args: ShipArgs | ShipStandArgs, stage: Path) -> None:
@@ -155,9 +181,11 @@ def _build(args: ShipArgs | ShipStandArgs, stage: Path) -> None:
     meta = json.loads(meta_path.read_text())
     if isinstance(args, ShipStandArgs):
         if args.trials > 0:
-            res = _eval_stand(stage, args.trials)
+            res = _eval_stand(stage, args)
             _table([res])
-            meta["eval"] = {"command": f"cassie-dash eval stand --trials {args.trials}", **res}
+            command = f"cassie-dash eval stand --trials {args.trials}"
+            command += f" --library {args.library} --phases {args.phases}"
+            meta["eval"] = {"command": command, **res}
     elif args.eval_seconds > 0:
         speeds = _speeds(args)
         rows = as_dicts(

@@ -200,4 +200,5 @@ def fitted_on(spec: str | None, default_dir: Path | None = None) -> dict | None:
     if path is None:
         return None
     raw = read_json(path, "schedule file")
-    return raw.get("policy") if isinstance(raw, dict) else None
+    policy = raw.get("policy") if isinstance(raw, dict) else None
+    return policy if isinstance(policy, dict) else None

@@ -108,7 +108,9 @@ def policy_sha256(path: str | Path) -> str | None:
 def measured_on_other(recorded: dict | None, policy_path: str | Path, what: str) -> str | None:
     """A warning if `what` (phases, a gait schedule) records the policy file it was measured on
     ({path, sha256}) and `policy_path` is another file; None if the same or not recorded."""
-    sha = (recorded or {}).get("sha256")
+    if not isinstance(recorded, dict):
+        return None
+    sha = recorded.get("sha256")
     if not sha or sha == policy_sha256(policy_path):
         return None
     return (
