@@ -265,9 +265,9 @@ def test_phases_command_writes_json_and_figures(policies, tmp_path, monkeypatch,
 
     capsys.readouterr()
     phases_for(policies["run"], out)
-    assert "another policy file" not in capsys.readouterr().err
+    assert "another policy" not in capsys.readouterr().err
     phases_for(policies["stand"], out)  # phases of one policy, run with another: flagged
-    assert "was measured on another policy file" in capsys.readouterr().err
+    assert "was measured on another policy" in capsys.readouterr().err
     assert main([*argv, "--stop-freq", "None"]) == 0  # the schedule's clock, said and replayable
     back = GaitPhases.load(out)
     assert "--stop-freq None" in back.meta["command"] and back.meta["config"]["stop_freq"] is None

@@ -135,7 +135,7 @@ def test_a_schedule_records_the_policy_it_was_searched_on(tmp_path, capsys) -> N
         assert capsys.readouterr().err == ""
         warn_other_policy(str(tmp_path / name), other)
         err = capsys.readouterr().err
-        assert "was measured on another policy file" in err and str(other) in err
+        assert "was measured on another policy" in err and str(other) in err
     assert fitted_on("hand") is None and schedule_path("hand") is None
     odd = json.loads((tmp_path / "fit.json").read_text()) | {"policy": "policies/run"}
     (tmp_path / "odd.json").write_text(json.dumps(odd))  # a hand-edited record: ignored

@@ -35,6 +35,13 @@ def test_ship_run_writes_a_loadable_folder_with_its_evaluation(checkpoints, tmp_
     assert [r["command"] for r in rows] == [0.0, 1.0]
     assert meta["eval"]["command"] == "cassie-dash eval run --speeds 0,1 --seconds 4.0"
     assert Policy.load(out).meta["samples"] == 96
+    # phases and schedules recognise a policy by its weights: the checkpoint and its export agree
+    from cassie_dash.learn.interface import measured_on_other, policy_record
+
+    record = policy_record(out)
+    assert record["weights"] and record["sha256"] != policy_record(checkpoints["run"])["sha256"]
+    assert measured_on_other(record, checkpoints["run"], "phases") is None
+    assert measured_on_other(record, checkpoints["stand"], "phases")  # another policy
     # without the evaluation and the checkpoint copy
     assert (
         main([*argv, "--eval-seconds", "0", "--no-keep-checkpoint", "--out", str(tmp_path / "b")])

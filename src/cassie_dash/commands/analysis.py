@@ -89,7 +89,7 @@ def _fail(e: Exception) -> int:
 def search_main(argv: list[str], prog: str = "cassie-dash search", policy: Any = None) -> int:
     """Parse, run the search, print a summary (and JSON); returns the exit code."""
     from cassie_dash.analysis.search import run_search, wider_than_trained
-    from cassie_dash.learn.interface import policy_sha256
+    from cassie_dash.learn.interface import policy_record
 
     try:
         args = tyro.cli(SearchArgs, args=argv, prog=prog)
@@ -103,7 +103,7 @@ def search_main(argv: list[str], prog: str = "cassie-dash search", policy: Any =
         fitted_on = None  # a policy object passed in has no file to record
         if policy is None:
             policy = load_policy(args.policy)
-            fitted_on = {"path": args.policy, "sha256": policy_sha256(args.policy)}
+            fitted_on = policy_record(args.policy)
         for w in wider_than_trained(policy, cfg):
             print(f"note: {w} (--{w.split(':')[0].replace('_', '-')} narrows it)")
         res = run_search(policy, cfg, args.out, True, args.ray_address, fitted_on)

@@ -82,7 +82,7 @@ def phases_cmd(argv: list[str], prog: str) -> int:
 def _phases(args: PhasesArgs) -> int:
     from cassie_dash.dash.figures import plot_phase_grf, plot_phase_height
     from cassie_dash.dash.phases import GaitPhases, PhaseConfig, measure_phases
-    from cassie_dash.learn.interface import policy_sha256
+    from cassie_dash.learn.interface import policy_record
 
     cfg = PhaseConfig(
         steps=args.steps, settle_steps=args.settle, worlds=args.worlds, seed=args.seed,
@@ -97,7 +97,7 @@ def _phases(args: PhasesArgs) -> int:
         f"--stop-freq {args.stop_freq} --out {shlex.quote(args.out)}"
     )
     meta = est.meta | {
-        "policy": {"path": args.policy, "sha256": policy_sha256(args.policy)},
+        "policy": policy_record(args.policy),
         "command": regen,
     }
     ph = GaitPhases(**{**asdict(est), "meta": meta})

@@ -105,23 +105,47 @@ def policy_sha256(path: str | Path) -> str | None:
     return hashlib.sha256(p.read_bytes()).hexdigest()
 
 
+def weights_sha256(path: str | Path) -> str | None:
+    """sha256 of a policy's weights (actor and normalizer, by name), None if it cannot be
+    loaded: the same for a training checkpoint and the policy.pt exported from it."""
+    from cassie_dash.learn.policy import Policy
+
+    try:
+        state = Policy.load(path).net.state_dict()
+    except (ValueError, FileNotFoundError, OSError, RuntimeError, KeyError):
+        return None
+    h = hashlib.sha256()
+    for k in sorted(state):
+        h.update(k.encode())
+        h.update(state[k].detach().cpu().contiguous().numpy().tobytes())
+    return h.hexdigest()
+
+
+def policy_record(path: str | Path) -> dict[str, str | None]:
+    """What phases and gait schedules record of the policy they were measured on."""
+    return {"path": str(path), "sha256": policy_sha256(path), "weights": weights_sha256(path)}
+
+
 def measured_on_other(recorded: dict | None, policy_path: str | Path, what: str) -> str | None:
-    """A warning if `what` (phases, a gait schedule) records the policy file it was measured on
-    ({path, sha256}) and `policy_path` is another file; None if the same or not recorded."""
+    """A warning if `what` (phases, a gait schedule) records the policy it was measured on
+    (`policy_record`: its weights' hash, or in older records the file's) and `policy_path` is
+    another policy; None if the same or not recorded."""
     if not isinstance(recorded, dict):
         return None
-    sha = recorded.get("sha256")
-    if not sha or sha == policy_sha256(policy_path):
+    if recorded.get("weights"):
+        if recorded["weights"] == weights_sha256(policy_path):
+            return None
+    elif not recorded.get("sha256") or recorded["sha256"] == policy_sha256(policy_path):
         return None
     return (
-        f"warning: {what} was measured on another policy file "
+        f"warning: {what} was measured on another policy "
         f"({recorded.get('path', '?')}) than {policy_path}"
     )
 
 
 def warn_other_policy(schedule: str | None, policy_path: str | Path) -> None:
     """Warn on stderr if the gait schedule `schedule` (a spec of gait.schedule.resolve) was
-    searched on another policy file than `policy_path` (the optimum of one policy's gaits is
+    searched on another policy than `policy_path` (the optimum of one policy's gaits is
     not another's)."""
     import sys
 
