@@ -155,6 +155,10 @@ def test_bad_input_exits_2(policies, tmp_path, capsys) -> None:
         (["phases", "--out", str(tmp_path)], "is a folder; give a file name"),
         (["poses", "--out", str(tmp_path / "file" / "p.npz")], "is a file, not a folder"),
         (["poses", "--every", "1000"], "every=1000: at most the 320 steps"),
+        *(
+            ([c, "--threads", "0"], "--threads 0: allowed range [1, 1024]")
+            for c in ("dash", "phases", "poses")
+        ),
     ):
         assert main(argv) == 2
         assert message in capsys.readouterr().err

@@ -197,6 +197,7 @@ def test_mechanics_bad_schedule_exits_2(tmp_path, capsys, monkeypatch) -> None:
         (["--saturation", "nan"], "saturation=nan"),
         (["--ramp", "300"], "ramp=300: allowed range"),
         (["--max-worlds", "0"], "max_worlds=0"),
+        (["--threads", "0"], "threads=0: allowed range [1, 1024]"),
     ):
         with pytest.raises(SystemExit) as exc:
             mechanics_main(flags, policy=FakePolicy())

@@ -192,6 +192,8 @@ def test_search_quick_cli_writes_the_four_outputs(tmp_path, capsys) -> None:
         (["--policy", "/nonexistent/policy"], "not found"),
         (["--physics-dt", "0"], "physics_dt=0.0 s"),
         (["--physics-dt", "0.0007"], "whole multiple"),
+        (["--threads", "0"], "threads=0: allowed range [1, 1024]"),
+        (["--max-worlds", "0"], "max_worlds=0: allowed range [1, 100000]"),
     ],
 )
 def test_search_bad_input_exits_2(tmp_path, capsys, argv, message) -> None:

@@ -54,7 +54,7 @@ class MechanicsConfig:
     speed-dependent limit of the DC-motor drive: `events.torque_available`)."""
     max_worlds: int = 256
     """Most worlds per batch."""
-    nthread: int = 2
+    threads: int = 2
     """Simulator threads."""
     physics_dt: float = 0.0005
     """Physics step [s]."""
@@ -69,7 +69,7 @@ class MechanicsConfig:
             "hold": (self.hold, 1, 100),
             "saturation": (self.saturation, 0.0, 1.0),
             "max_worlds": (self.max_worlds, 1, 100_000),
-            "nthread": (self.nthread, 1, 1024),
+            "threads": (self.threads, 1, 1024),
         }
         check_ranges("MechanicsConfig", checks, open_low=("saturation",))
 
@@ -128,7 +128,7 @@ def chunk_mechanics(
     on_step=None,
 ) -> dict[str, np.ndarray]:
     """Simulate one batch of (speed, ratio, freq) worlds and measure their mechanics."""
-    env = measurement_env(len(speed), cfg.physics_dt, cfg.nthread, cfg.hold, policy)
+    env = measurement_env(len(speed), cfg.physics_dt, cfg.threads, cfg.hold, policy)
     v = torch.as_tensor(speed, dtype=torch.float32)
     ramp = torch.full_like(v, float(cfg.ramp * cfg.hold))
     steps = (cfg.settle + cfg.window) * cfg.hold

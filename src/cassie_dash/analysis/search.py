@@ -97,7 +97,7 @@ class SearchConfig:
     """Degree of the fitted ratio(v) and freq(v) polynomials."""
     max_worlds: int = 256
     """Most worlds per batch; combinations are chunked in speed order."""
-    nthread: int = 2
+    threads: int = 2
     """Simulator threads per batch."""
     physics_dt: float = 0.0005
     """Physics step [s] (2 kHz as in the paper and the evaluation; 0.001 halves the cost)."""
@@ -224,7 +224,7 @@ def chunk_costs(
 ) -> dict[str, np.ndarray]:
     """Simulate one chunk of combinations as one batch and return its raw costs."""
     n = len(speed)
-    env = measurement_env(n, cfg.physics_dt, cfg.nthread, policy=policy)
+    env = measurement_env(n, cfg.physics_dt, cfg.threads, policy=policy)
     v = torch.as_tensor(speed, dtype=torch.float32)
     s = torch.as_tensor(settle, dtype=torch.long)
     ramp = torch.round(s.float() * cfg.ramp_frac)
@@ -358,6 +358,9 @@ def validate(cfg: SearchConfig, allowed: tuple[float, float]) -> None:
         raise ValueError(f"SearchConfig.ramp_frac={cfg.ramp_frac}: allowed range [0, 1]")
     if not 0 <= cfg.degree <= 5:
         raise ValueError(f"SearchConfig.degree={cfg.degree}: allowed range [0, 5]")
+    for name, hi in (("threads", 1024), ("max_worlds", 100_000)):
+        if not 1 <= getattr(cfg, name) <= hi:
+            raise ValueError(f"SearchConfig.{name}={getattr(cfg, name)}: allowed range [1, {hi}]")
     substeps_for(cfg.physics_dt)
 
 

@@ -39,6 +39,12 @@ def _parse(cls: type, argv: list[str], prog: str) -> Any:
     return tyro.cli(cls, args=argv, prog=prog)
 
 
+def _check_threads(threads: int) -> None:
+    """The flag's own name in the message, not the task config field it lands in."""
+    if not 1 <= threads <= 1024:
+        raise ValueError(f"--threads {threads}: allowed range [1, 1024]")
+
+
 def _load_run_policy(path: str) -> Any:
     from cassie_dash.dash.trials import RUN_OBS_DIM, require_policy
     from cassie_dash.learn.policy import Policy
@@ -84,6 +90,7 @@ def _phases(args: PhasesArgs) -> int:
     from cassie_dash.dash.phases import GaitPhases, PhaseConfig, measure_phases
     from cassie_dash.learn.interface import policy_record
 
+    _check_threads(args.threads)
     cfg = PhaseConfig(
         steps=args.steps, settle_steps=args.settle, worlds=args.worlds, seed=args.seed,
         nthread=args.threads, stop_freq=args.stop_freq,
@@ -169,6 +176,7 @@ def _poses(args: PosesArgs) -> int:
     from cassie_dash.dash.poses import PoseConfig, collect_poses, save_poses
 
     check_out(args.out, "file")
+    _check_threads(args.threads)
     cfg = PoseConfig(
         steps=args.steps, every=args.every, repeats=args.repeats, seed=args.seed,
         nthread=args.threads, stop_freq=args.stop_freq, dr=args.dr,
@@ -260,6 +268,7 @@ def _dash(args: DashArgs) -> int:
     from cassie_dash.learn.interface import warn_other_policy
 
     check_out(args.out, "dir")
+    _check_threads(args.threads)
     cfg = args.dash
     study = "--study-stop" if args.study_stop else "--study-speed" if args.study_speed else None
     if study and args.video:
