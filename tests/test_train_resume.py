@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import re
+import shutil
 from dataclasses import replace
 from pathlib import Path
 
@@ -102,6 +103,16 @@ def test_a_resume_at_its_budget_says_so(trained, tmp_path, capsys) -> None:
     assert not list(out.glob("model_*.pt"))  # no iteration ran, nothing new saved
 
 
+def test_a_resume_goes_on_in_its_own_folder(trained, tmp_path) -> None:
+    """The checkpoint's own folder holds its run: resuming there appends to the curve."""
+    run = tmp_path / "run"
+    shutil.copytree(trained.parent, run)
+    argv = ["train", "run", *TINY, "--resume", str(run / "latest.pt"), "--out", str(run)]
+    assert main([*argv, "--samples", str(2 * ITERATION)]) == 0
+    rows = (run / "metrics.csv").read_text().splitlines()
+    assert [r.split(",")[0] for r in rows[1:]] == ["1", "2"]
+
+
 @pytest.mark.parametrize(
     ("command", "resume", "msg"),
     [
@@ -130,6 +141,11 @@ def test_what_stops_a_run_is_said_before_anything_is_built(trained, tmp_path, ca
         (["--out", str(trained.parent)], "already holds a run: --resume"),
         (["--device", "bogus"], "not a torch device"),
         (["--ppo.num-mini-batches", "3"], "num_envs=4 must divide by num_mini_batches=3"),
+        (
+            ["--task.model.timestep", "0.001"],
+            "0.012 s; evaluation, search and the dash act every 0.025 s (40 Hz): give "
+            "--task.substeps 25",
+        ),
     ]
     if not torch.cuda.is_available():
         cases.append((["--device", "cuda"], "no CUDA device on this machine"))
@@ -138,3 +154,11 @@ def test_what_stops_a_run_is_said_before_anything_is_built(trained, tmp_path, ca
         assert main(["train", "run", *TINY, "--envs", "4", *out, *flags]) == 2
         assert message in capsys.readouterr().out
         assert not (tmp_path / "new").exists()
+    other = tmp_path / "other-run"  # a resume into another run's folder would cut its curve
+    other.mkdir()
+    (other / "metrics.csv").write_text("iteration,samples\n1,96\n2,192\n")
+    argv = ["train", "run", *TINY, "--resume", str(trained), "--out", str(other)]
+    assert main(argv) == 2
+    assert f"holds another run than {trained}'s: --out " in capsys.readouterr().out
+    assert (other / "metrics.csv").read_text().endswith("2,192\n")
+    assert not (other / "latest.pt").exists()

@@ -16,10 +16,8 @@ from rich.progress import Progress
 
 from cassie_dash.analysis.rollout import ActorPolicy, eval_config
 from cassie_dash.model.mjcf import ModelConfig
+from cassie_dash.tasks.env import POLICY_DT
 from cassie_dash.tasks.run import RunTask
-
-POLICY_DT = 0.025
-"""Policy step [s] (40 Hz)."""
 
 
 def substeps_for(physics_dt: float, hold: int = 1) -> int:

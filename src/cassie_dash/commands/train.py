@@ -147,6 +147,30 @@ class TrainStandArgs(_TrainArgs):
     """Task config; any field can be overridden, e.g. --task.height 0.95."""
 
 
+def _rel(path: Path) -> str:
+    """``path`` relative to the working folder where it lies below it (for messages)."""
+    try:
+        return str(path.relative_to(Path.cwd()))
+    except ValueError:
+        return str(path)
+
+
+def _policy_step(substeps: int, timestep: float) -> str | None:
+    """A policy trained at another step than 25 ms could not be evaluated, searched, shipped
+    or dashed (they all act every `POLICY_DT`): refused before the hours of training."""
+    from cassie_dash.tasks.env import POLICY_DT
+
+    dt = substeps * timestep
+    if abs(dt - POLICY_DT) <= 1e-9:
+        return None
+    n = POLICY_DT / timestep
+    fix = f"--task.substeps {round(n)}" if abs(n - round(n)) < 1e-6 else "a timestep dividing 25 ms"
+    return (
+        f"--task.substeps {substeps} x --task.model.timestep {timestep:g} s is a policy step of "
+        f"{dt:g} s; evaluation, search and the dash act every {POLICY_DT:g} s (40 Hz): give {fix}"
+    )
+
+
 def preflight(args: TrainRunArgs | TrainStandArgs) -> str | None:
     """What stops this run before anything is built (None: nothing): the run folder, the
     device, the PPO mini-batches against the worlds."""
@@ -164,6 +188,19 @@ def preflight(args: TrainRunArgs | TrainStandArgs) -> str | None:
             f"--out {args.out} already holds a run: {resume}--overwrite starts it again (its "
             "curve is dropped), or give another --out"
         )
+    home = Path(args.resume).resolve().parent if args.resume else None
+    if held and home is not None and out.resolve() != home and not args.overwrite:
+        # the resume would cut that run's curve to the checkpoint's iteration and replace its
+        # latest.pt with this one's
+        return (
+            f"--out {args.out} holds another run than {args.resume}'s: --out {_rel(home)} goes "
+            "on in the checkpoint's own folder, a new --out starts a folder for the resume, "
+            "--overwrite resumes into it anyway (its curve past the checkpoint and its "
+            "latest.pt are replaced)"
+        )
+    refused = _policy_step(args.task.substeps, args.task.model.timestep)
+    if refused:
+        return refused
     try:
         dev = torch.device(args.device)
     except RuntimeError:

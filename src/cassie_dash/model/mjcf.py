@@ -86,7 +86,8 @@ class ModelConfig:
     """Build options of the Cassie model (validated on construction)."""
 
     timestep: float = 0.0005
-    """Physics step [s]; 0.0005 s is the 2 kHz PD rate of the robot. Range (0, 0.005]."""
+    """Physics step [s]; 0.0005 s is the robot's 2 kHz PD rate (evaluation, search, dash);
+    training steps 25/12 ms (480 Hz, docs/TRAINING.md). Range (0, 0.005]."""
     shin_stiffness: float = C.SHIN_STIFFNESS
     """Knee leaf-spring ("shin" joint) stiffness [N m/rad]; roadrunner uses 2500. (0, 1e5]."""
     heel_stiffness: float = C.HEEL_STIFFNESS

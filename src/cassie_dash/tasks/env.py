@@ -31,6 +31,10 @@ from cassie_dash.tasks.state import SensorIndex, TaskState, build_state, yaw_qua
 from cassie_dash.tasks.terms import observations as obs_terms
 from cassie_dash.tasks.terms import terminations as term
 
+POLICY_DT = 0.025
+"""The policy step [s] (40 Hz) every policy acts at: ``substeps x model.timestep`` in training
+(12 x 25/12 ms) and in evaluation, the gait search, the mechanics and the dash (50 x 0.5 ms)."""
+
 HIP_QPOS_IDX = (7, 8, 9, 21, 22, 23)
 """qpos of hip roll, yaw, pitch of both legs."""
 
@@ -67,7 +71,8 @@ class EnvConfig:
     seed: int = 0
     """Seed of the task's torch.Generator (commands, resets, noise, randomization)."""
     substeps: int = 50
-    """Physics steps per policy step (50 x 0.5 ms = 40 Hz)."""
+    """Physics steps per policy step; ``substeps x model.timestep`` must be the 25 ms policy
+    step (`POLICY_DT`): 50 x 0.5 ms at the 2 kHz of evaluation, 12 x 25/12 ms in training."""
     episode_steps: int = 300
     """Time limit [policy steps]; reaching it is a time-out, not a termination."""
     action_clip: float = 1.0
