@@ -130,8 +130,11 @@ def test_speed_study_command_pairs_randomized_robots(policies, tmp_path, capsys)
     argv = ["dash", "--run-policy", policies["run"], "--stand-policy", policies["stand"]]
     argv += [*SHORT, "--study-speed", "1", "2", "--trials", "2", "--dr", "--out", str(out)]
     assert main([*argv, "--json"]) == 0
-    res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    lines = capsys.readouterr().out.strip().splitlines()
+    res = json.loads(lines[-1])
     assert [(r["speed"], r["trials"]) for r in res["study"]] == [(1.0, 2), (2.0, 2)]
+    wrote = next(line for line in lines if line.startswith("wrote "))
+    assert set(wrote.removeprefix("wrote ").split(", ")) == {str(p) for p in out.iterdir()}
     assert len(list(csv.DictReader((out / "speed_study.csv").open()))) == 2
     assert (out / "speed_study.png").stat().st_size > 1000
     trials = list(csv.DictReader((out / "trials.csv").open()))

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from cassie_dash.analysis.rollout import Trace
+from cassie_dash.analysis.rollout import Trace, cost_of_transport
 from cassie_dash.analysis.search import (
     COST_NAMES,
     SearchConfig,
@@ -143,6 +143,10 @@ def test_window_costs_by_hand() -> None:
     np.testing.assert_allclose(c["torque"], 0.5, 1e-6)
     ms = (2.0 / NOLOAD_SPEED_JOINT[0] + 2.0 / NOLOAD_SPEED_JOINT[1]) / 10
     np.testing.assert_allclose(c["motor_speed"], ms, 1e-6)
+    # the evaluation's cost of transport over the same steps: undefined under 0.5 m covered
+    cot = cost_of_transport(tr, 4).numpy()  # world 0 covers 0.3 m, world 1 0.6 m
+    assert np.isnan(cot[0])
+    np.testing.assert_allclose(cot[1], work / (TOTAL_MASS * 9.81 * 0.6), 1e-5)
 
 
 def _read(path) -> list[dict[str, str]]:

@@ -30,6 +30,8 @@ class SpeedResult:
     """|mean_speed - command| [m/s]."""
     fell_fraction: float
     cot: float
+    """Cost of transport of the worlds that did not fall (NaN at under 0.5 m covered, e.g. at
+    0 m/s: `rollout.cost_of_transport`)."""
     lateral_drift: float
     """Mean |y| at the end [m]."""
     clock_agreement: float
@@ -61,7 +63,10 @@ def evaluate_run(
     if bad:
         raise ValueError(f"speeds {bad}: allowed range [0, 6] m/s")
     if seconds <= settle_s:
-        raise ValueError(f"seconds={seconds} must exceed settle_s={settle_s}")
+        raise ValueError(
+            f"seconds={seconds}: must exceed the {settle_s} s settle left out of the mean "
+            "(--seconds, --settle)"
+        )
     check_ranges("eval", {"episodes": (episodes, 1, 100_000), "settle_s": (settle_s, 0, 3600)})
     check_ranges("eval", {"ramp_s": (ramp_s, 0, 3600), "seconds": (seconds, 0, 36_000)})
     substeps = substeps_for(physics_dt)  # 25 ms must be a whole number of physics steps
@@ -108,7 +113,7 @@ def evaluate_run(
                 mean_speed=mean_speed,
                 error=abs(mean_speed - v),
                 fell_fraction=float(tr.fell[sl].float().mean()),
-                cot=float(cot[sl][ok].mean()) if ok.any() else float("nan"),
+                cot=float(cot[sl][ok].nanmean()) if ok.any() else float("nan"),
                 lateral_drift=float(tr.base_pos[-1, sl, 1].abs().mean()),
                 clock_agreement=float(agree[sl].mean()),
             )

@@ -130,11 +130,18 @@ def rollout(
     return Trace(**out, fell=~alive, dt=env.policy_dt)
 
 
+COT_MIN_DISTANCE = 0.5
+"""Below this forward distance [m] the cost of transport is undefined (NaN): stepping in place
+does work over no distance, and a few cm of drift would make it any number."""
+
+
 def cost_of_transport(tr: Trace, start: int) -> torch.Tensor:
-    """(N,) positive mechanical work of the motors / (m g distance) over steps [start, T).
+    """(N,) positive mechanical work of the motors / (m g distance) over steps [start, T);
+    NaN where the distance is under `COT_MIN_DISTANCE`.
 
     Power is sampled once per policy step (the last physics substep's torque and speed)."""
     power = (tr.torque * tr.motor_vel).clamp(min=0.0).sum(-1)[start:]  # (T', N)
     work = power.sum(0) * tr.dt
-    dist = (tr.base_pos[-1, :, 0] - tr.base_pos[start, :, 0]).clamp(min=1e-3)
-    return work / (TOTAL_MASS * 9.81 * dist)
+    dist = tr.base_pos[-1, :, 0] - tr.base_pos[start, :, 0]
+    cot = work / (TOTAL_MASS * 9.81 * dist.clamp(min=COT_MIN_DISTANCE))
+    return torch.where(dist >= COT_MIN_DISTANCE, cot, torch.nan)

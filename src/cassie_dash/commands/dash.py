@@ -196,7 +196,7 @@ def _poses(args: PosesArgs) -> int:
 class DashArgs:
     """Run the 100 m dash: stand, start, accelerate, run, finish, slow down, stop and stand.
     Writes trials.csv, splits.csv, speed.png, summary.json (with --video dash.mp4, with --dr
-    robots.csv) into --out; a study writes trials.csv and its own tables instead
+    robots.csv) into --out; a study writes trials.csv, splits.csv and its own tables instead
     (--study-stop: stop_study.csv, stop_pairs.csv; --study-speed: speed_study.csv/png)."""
 
     dash: Annotated[DashConfig, tyro.conf.OmitArgPrefixes] = field(default_factory=DashConfig)
@@ -308,13 +308,13 @@ def _dash(args: DashArgs) -> int:
     outcome, env = T.run_trials(
         run_p, stand_p, phases, cfg, trials=n, record_world=0 if args.video else None, **common
     )
-    T.write_trials_csv(outcome, out / "trials.csv")
+    written = T.write_trials_csv(outcome, out / "trials.csv")
     summary = T.summarize(outcome) | {"speed": cfg.speed, "stop": cfg.stop}
     summary |= {"schedule": cfg.schedule, "dr": args.dr}
     T.atomic_write_text(out / "summary.json", _json_text(summary))
     _speed_figure(outcome, env.policy_dt, out / "speed.png")
     _print_trials(outcome, summary)
-    written = [out / "trials.csv", out / "splits.csv", out / "speed.png", out / "summary.json"]
+    written += [out / "speed.png", out / "summary.json"]
     if args.dr:
         T.write_robots_csv(env, outcome, out / "robots.csv")
         written.append(out / "robots.csv")
@@ -334,8 +334,8 @@ def _study(
     args: DashArgs, cfg: DashConfig, run_p: Any, stand_p: Any, phases: Any, n: int, common: dict
 ) -> int:
     """--study-speed or --study-stop: the study's table and CSV (the stop study also its paired
-    comparison, stop_pairs.csv), trials.csv and with --dr robots.csv (the studies pair robots:
-    trial i of every group drives robot i)."""
+    comparison, stop_pairs.csv), trials.csv, splits.csv and with --dr robots.csv (the studies
+    pair robots: trial i of every group drives robot i)."""
     from cassie_dash.dash import trials as T
 
     out = Path(args.out)
@@ -355,8 +355,7 @@ def _study(
         T.write_study_csv(pairs, out / "stop_pairs.csv")
         written = [out / "stop_study.csv", out / "stop_pairs.csv"]
         meta = {"trials_per_strategy": n, "speed": cfg.speed, "pairs": pairs}
-    T.write_trials_csv(outcome, out / "trials.csv")
-    written.append(out / "trials.csv")
+    written += T.write_trials_csv(outcome, out / "trials.csv")
     if args.dr:
         T.write_robots_csv(env, outcome, out / "robots.csv", robots=n)
         written.append(out / "robots.csv")

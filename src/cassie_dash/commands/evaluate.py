@@ -12,7 +12,8 @@ from cassie_dash.sim.randomize import RandomizationConfig
 
 @dataclass
 class EvalRunArgs:
-    """Evaluate a running policy per commanded speed (deterministic; randomization off)."""
+    """Evaluate a running policy per commanded speed (deterministic actions; nominal robots
+    unless --dr draws randomized robots and sensor noise)."""
 
     policy: str = "policies/run"
     """Policy folder, policy.pt or training checkpoint."""

@@ -186,12 +186,13 @@ def _csv_text(rows: list[dict[str, Any]]) -> str:
     return buf.getvalue()
 
 
-def write_trials_csv(out: DashOutcome, path: str | Path) -> None:
+def write_trials_csv(out: DashOutcome, path: str | Path) -> list[Path]:
     """trials.csv: trial, time_s, avg_speed, cruise_speed, start_loss_s, success, speed, stop,
     t_<event> ..., fell_stage, t_fall, x_fall (controller time and pelvis x of a fall),
     fail_reason; and beside it splits.csv: trial and the race time at every 10 m mark (`<m>m`,
-    the last the finish; empty where not reached)."""
+    the last the finish; empty where not reached). Returns the files written."""
     rows, sp = out.rows(), splits_of(out)
+    written = [Path(path)]
     if sp is not None:
         extra = [
             {"cruise_speed": float(sp.cruise_speed[i]), "start_loss_s": float(sp.start_loss[i])}
@@ -204,7 +205,9 @@ def write_trials_csv(out: DashOutcome, path: str | Path) -> None:
             for i in range(len(rows))
         ]
         atomic_write_text(Path(path).with_name("splits.csv"), _csv_text(split_rows))
+        written.append(Path(path).with_name("splits.csv"))
     atomic_write_text(path, _csv_text(rows))
+    return written
 
 
 def robot_rows(env: Any, out: DashOutcome, robots: int | None = None) -> list[dict[str, Any]]:
