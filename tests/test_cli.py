@@ -63,9 +63,11 @@ def test_closed_pipe_ends_quietly() -> None:
 def test_eval_run_json(random_policy: str, capsys) -> None:
     argv = ["eval", "run", "--policy", random_policy, "--speeds", "0,2", "--seconds", "2"]
     assert main([*argv, "--settle", "0.5", "--ramp", "0.5", "--json"]) == 0
-    last = capsys.readouterr().out.strip().splitlines()[-1]
-    res = json.loads(last)
+    out = capsys.readouterr().out
+    res = json.loads(out.strip().splitlines()[-1])
     assert [r["command"] for r in res["speeds"]] == [0.0, 2.0]
+    for name in res["speeds"][0]:  # the table keeps whole column names, however narrow
+        assert f" {name} " in out
     for r in res["speeds"]:
         assert set(r) >= {"command", "mean_speed", "error", "fell_fraction"}
         assert 0.0 <= r["fell_fraction"] <= 1.0

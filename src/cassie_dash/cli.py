@@ -104,9 +104,16 @@ def _table(rows: list[dict]) -> None:
     t = Table()
     for k in rows[0]:
         t.add_column(k)
-    for r in rows:
-        t.add_row(*(str(v) for v in r.values()))
-    Console(stderr=False).print(t)
+    cells = [[str(v) for v in r.values()] for r in rows]
+    for c in cells:
+        t.add_row(*c)
+    # whole column names and numbers, wider than a narrow terminal or a pipe's 80 columns
+    # rather than cut to "mean_spe…" (a table is read and copied for its values)
+    need = sum(max(len(k), *(len(c[i]) for c in cells)) + 3 for i, k in enumerate(rows[0])) + 1
+    console = Console(stderr=False)
+    if need > console.width:
+        console = Console(stderr=False, width=need)
+    console.print(t)
 
 
 def _register_more() -> None:
