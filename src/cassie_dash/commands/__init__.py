@@ -1,3 +1,11 @@
 """CLI commands beyond the benchmarks; importing this package registers them."""
 
-from cassie_dash.commands import analysis, bench_warp, dash, evaluate, ship, train  # noqa: F401
+from cassie_dash.commands import (  # noqa: F401
+    analysis,
+    bench_warp,
+    dash,
+    evaluate,
+    phases,
+    ship,
+    train,
+)
