@@ -2,7 +2,7 @@
 
 from cassie_dash.commands import (  # noqa: F401
     analysis,
-    bench_warp,
+    bench,
     dash,
     evaluate,
     phases,

@@ -1,9 +1,8 @@
-"""`cassie-dash train run|stand` and `cassie-dash bench train`."""
+"""`cassie-dash train run|stand` (`bench train` times their loop: `commands/bench.py`)."""
 
 from __future__ import annotations
 
 import json
-import sys
 import threading
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -12,7 +11,7 @@ from typing import Literal, TypeVar
 import tyro
 
 from cassie_dash.checks import check_ranges
-from cassie_dash.cli import _table, command, emit_json
+from cassie_dash.cli import command
 from cassie_dash.learn.config import PPOConfig, TrainConfig, config_from_dict, config_to_dict
 from cassie_dash.model.mjcf import ModelConfig
 from cassie_dash.tasks import registry
@@ -377,49 +376,3 @@ def train_run_cmd(argv: list[str], prog: str) -> int:
 def train_stand_cmd(argv: list[str], prog: str) -> int:
     args = _parse(TrainStandArgs, "stand", argv, prog)
     return 2 if args is None else _train("stand", args)
-
-
-@dataclass
-class BenchTrainArgs:
-    """Whole-loop samples/s (collection + update) vs the task alone, same run."""
-
-    quick: bool = False
-    """Few iterations."""
-    json: bool = False
-    """Print one JSON object as the last line."""
-    envs: int = TrainRunArgs.envs
-    """Parallel worlds (default: `train run`'s)."""
-    iterations: int | None = None
-    """Timed iterations per mode (default: 3 with --quick, else 10)."""
-    ab_collect_threads: bool = False
-    """Also time iterations alternating 1 torch thread in collection (the default) against
-    the update's count, side by side (`collect_1_thread_speedup`)."""
-
-    def __post_init__(self) -> None:
-        checks = {"envs": (self.envs, 1, 1_000_000)}
-        if self.iterations is not None:
-            checks["iterations"] = (self.iterations, 1, 100_000)
-        check_ranges("bench train", checks)
-
-
-@command("bench train")
-def bench_train_cmd(argv: list[str], prog: str) -> int:
-    args = tyro.cli(BenchTrainArgs, args=argv, prog=prog)
-    from cassie_dash.learn.bench import bench_train
-
-    def make_env():
-        cfg = RunTaskConfig(num_envs=args.envs, substeps=TRAIN_SUBSTEPS, model=training_model())
-        return registry.make("run", cfg)
-
-    row = bench_train(
-        make_env,
-        campaign_ppo(),
-        iterations=args.iterations or (3 if args.quick else 10),
-        ab_collect_threads=args.ab_collect_threads,
-    )
-    flat = {k: (round(v, 4) if isinstance(v, float) else v) for k, v in row.items()}
-    _table([flat])
-    if args.json:
-        emit_json(flat)
-    sys.stdout.flush()
-    return 0

@@ -1,6 +1,7 @@
-"""`cassie-dash bench warp`: steps/s of the MuJoCo Warp backend (the device check of
+"""`cassie-dash bench train` (the training loop's samples/s against the task alone) and
+`cassie-dash bench warp`: steps/s of the MuJoCo Warp backend (the device check of
 docs/GPU.md), simulator alone or the whole running task on it, one JSON line per world count
-as it finishes (a cut-off run keeps its rows)."""
+as it finishes (a cut-off run keeps its rows). `bench sim|env` live in `cli.py`."""
 
 from __future__ import annotations
 
@@ -12,7 +13,10 @@ import torch
 import tyro
 
 from cassie_dash.checks import check_ranges
-from cassie_dash.cli import command
+from cassie_dash.cli import _table, command, emit_json
+from cassie_dash.commands.train import TRAIN_SUBSTEPS, TrainRunArgs, campaign_ppo, training_model
+from cassie_dash.tasks import registry
+from cassie_dash.tasks.run import RunTaskConfig
 
 
 @dataclass
@@ -101,3 +105,49 @@ def _bench_one(n: int, substeps: int, steps: int, device: str, task: bool) -> di
         "setup_s": round(setup, 1),
         "device": str(dev),
     }
+
+
+@dataclass
+class BenchTrainArgs:
+    """Whole-loop samples/s (collection + update) vs the task alone, same run."""
+
+    quick: bool = False
+    """Few iterations."""
+    json: bool = False
+    """Print one JSON object as the last line."""
+    envs: int = TrainRunArgs.envs
+    """Parallel worlds (default: `train run`'s)."""
+    iterations: int | None = None
+    """Timed iterations per mode (default: 3 with --quick, else 10)."""
+    ab_collect_threads: bool = False
+    """Also time iterations alternating 1 torch thread in collection (the default) against
+    the update's count, side by side (`collect_1_thread_speedup`)."""
+
+    def __post_init__(self) -> None:
+        checks = {"envs": (self.envs, 1, 1_000_000)}
+        if self.iterations is not None:
+            checks["iterations"] = (self.iterations, 1, 100_000)
+        check_ranges("bench train", checks)
+
+
+@command("bench train")
+def bench_train_cmd(argv: list[str], prog: str) -> int:
+    args = tyro.cli(BenchTrainArgs, args=argv, prog=prog)
+    from cassie_dash.learn.bench import bench_train
+
+    def make_env():
+        cfg = RunTaskConfig(num_envs=args.envs, substeps=TRAIN_SUBSTEPS, model=training_model())
+        return registry.make("run", cfg)
+
+    row = bench_train(
+        make_env,
+        campaign_ppo(),
+        iterations=args.iterations or (3 if args.quick else 10),
+        ab_collect_threads=args.ab_collect_threads,
+    )
+    flat = {k: (round(v, 4) if isinstance(v, float) else v) for k, v in row.items()}
+    _table([flat])
+    if args.json:
+        emit_json(flat)
+    sys.stdout.flush()
+    return 0
