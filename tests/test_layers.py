@@ -1,4 +1,5 @@
-"""Data flows one way: model -> sim -> tasks -> learn -> analysis/dash -> commands/cli.
+"""Data flows one way: model -> sim -> gait -> tasks -> learn -> analysis -> dash ->
+commands/cli (README, Layout).
 
 Every import of a `cassie_dash` module (top-level or inside a function, where the lazy imports
 live) is checked against the importing module's layer: a lower layer never imports a higher one.
@@ -19,14 +20,14 @@ LAYERS = {
     "io": 0,
     "model": 1,
     "sim": 2,
-    "gait": 2,
-    "tasks": 3,
-    "learn": 4,
-    "analysis": 5,
-    "dash": 6,
-    "commands": 7,
-    "cli": 7,
-    "__main__": 8,
+    "gait": 3,
+    "tasks": 4,
+    "learn": 5,
+    "analysis": 6,
+    "dash": 7,
+    "commands": 8,
+    "cli": 8,
+    "__main__": 9,
 }
 
 
@@ -49,7 +50,7 @@ def imports_of(path: Path, text: str | None = None) -> list[tuple[int, str]]:
         elif isinstance(node, ast.ImportFrom):
             base = package[: len(package) - node.level + 1] if node.level else []
             module = ".".join([*base, *(node.module.split(".") if node.module else [])])
-            names = [module] if node.module else [f"{module}.{a.name}" for a in node.names]
+            names = [f"{module}.{a.name}" for a in node.names]  # a.name may be a module
         else:
             continue
         found += [(node.lineno, p) for n in names if (p := _part(n)) not in (None, "__init__")]
@@ -78,6 +79,8 @@ def test_no_import_of_a_higher_layer(path: Path) -> None:
 
 
 def test_import_scan_sees_lazy_and_relative_imports() -> None:
-    """The scanner itself: a function-level and a relative import of higher layers are found."""
+    """The scanner itself: function-level, relative and package-level imports are all found."""
     text = "def f():\n    from cassie_dash.learn import policy\n\nfrom ..dash import trials\n"
-    assert imports_of(SRC / "sim" / "probe.py", text) == [(4, "dash"), (2, "learn")]
+    text += "from cassie_dash import tasks\nimport cassie_dash.analysis as A\nfrom .. import cli\n"
+    found = imports_of(SRC / "sim" / "probe.py", text)
+    assert sorted(found) == [(2, "learn"), (4, "dash"), (5, "tasks"), (6, "analysis"), (7, "cli")]

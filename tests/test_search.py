@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import sys
 
 import numpy as np
 import pytest
@@ -152,6 +153,60 @@ def test_window_costs_by_hand() -> None:
 def _read(path) -> list[dict[str, str]]:
     with open(path, newline="") as fh:
         return list(csv.DictReader(fh))
+
+
+class _Ref:
+    def __init__(self, value) -> None:
+        self.value = value
+
+
+class FakeRay:
+    """Just enough of Ray for `--ray-address`: tasks run at once, here, in order."""
+
+    def __init__(self) -> None:
+        self.started, self.cpus = False, []
+
+    def is_initialized(self) -> bool:
+        return self.started
+
+    def init(self, address=None, log_to_driver=True) -> None:
+        self.started = True
+
+    def remote(self, num_cpus: int):
+        self.cpus.append(num_cpus)
+
+        def wrap(fn):
+            class Remote:
+                @staticmethod
+                def remote(*args, **kwargs):
+                    return _Ref(
+                        fn(*(a.value if isinstance(a, _Ref) else a for a in args), **kwargs)
+                    )
+
+            return Remote()
+
+        return wrap
+
+    def put(self, obj) -> _Ref:
+        return _Ref(obj)
+
+    def wait(self, refs, num_returns=1):
+        return refs[:num_returns], refs[num_returns:]
+
+    def get(self, ref: _Ref):
+        return ref.value
+
+
+def test_search_on_ray_matches_the_local_search(tmp_path, monkeypatch) -> None:
+    """--ray-address runs the same chunks as Ray tasks (one per chunk, `--threads` CPUs each)."""
+    argv = ["--quick", "--threads", "1"]
+    assert search_main([*argv, "--out", str(tmp_path / "here")], policy=FakePolicy()) == 0
+    fake = FakeRay()
+    monkeypatch.setitem(sys.modules, "ray", fake)
+    argv += ["--ray-address", "local", "--out", str(tmp_path / "ray")]
+    assert search_main(argv, policy=FakePolicy()) == 0
+    assert fake.started and fake.cpus == [1]
+    assert _read(tmp_path / "ray" / "grid.csv") == _read(tmp_path / "here" / "grid.csv")
 
 
 def test_search_quick_cli_writes_the_four_outputs(tmp_path, capsys) -> None:

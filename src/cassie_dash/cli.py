@@ -101,15 +101,19 @@ def _table(rows: list[dict]) -> None:
 
     if not rows:
         return
+    from rich.cells import cell_len
+
+    keys = list(dict.fromkeys(k for r in rows for k in r))  # every row's columns, in order
     t = Table()
-    for k in rows[0]:
+    for k in keys:
         t.add_column(k)
-    cells = [[str(v) for v in r.values()] for r in rows]
+    cells = [[str(r.get(k, "")) for k in keys] for r in rows]
     for c in cells:
         t.add_row(*c)
     # whole column names and numbers, wider than a narrow terminal or a pipe's 80 columns
     # rather than cut to "mean_spe…" (a table is read and copied for its values)
-    need = sum(max(len(k), *(len(c[i]) for c in cells)) + 3 for i, k in enumerate(rows[0])) + 1
+    need = sum(max(cell_len(k), *(cell_len(c[i]) for c in cells)) + 3 for i, k in enumerate(keys))
+    need += 1
     console = Console(stderr=False)
     if need > console.width:
         console = Console(stderr=False, width=need)

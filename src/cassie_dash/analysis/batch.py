@@ -114,7 +114,7 @@ def _ray_results(fn, policy, jobs: list[dict[str, Any]], address: str):
         raise ImportError("--ray-address needs Ray: pip install 'cassie_dash[ray]'") from e
     if not ray.is_initialized():
         ray.init(address=None if address == "local" else address, log_to_driver=False)
-    remote = ray.remote(num_cpus=jobs[0]["cfg"].nthread)(fn)
+    remote = ray.remote(num_cpus=jobs[0]["cfg"].threads)(fn)
     pref = ray.put(policy)
     pending = {remote.remote(pref, **job): i for i, job in enumerate(jobs)}
     while pending:

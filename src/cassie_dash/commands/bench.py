@@ -52,7 +52,6 @@ def bench_warp_cmd(argv: list[str], prog: str) -> int:
 def _bench_one(n: int, substeps: int, steps: int, device: str, task: bool) -> dict:
     import time
 
-    from cassie_dash.commands.train import training_model
     from cassie_dash.model.constants import NEUTRAL, NOMINAL_QPOS
     from cassie_dash.sim.warp import WarpSim
 

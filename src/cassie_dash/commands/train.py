@@ -187,7 +187,7 @@ def preflight(args: TrainRunArgs | TrainStandArgs) -> str | None:
             f"--out {args.out} already holds a run: {resume}--overwrite starts it again (its "
             "curve is dropped), or give another --out"
         )
-    home = Path(args.resume).resolve().parent if args.resume else None
+    home = Path(args.resume).absolute().parent.resolve() if args.resume else None
     if held and home is not None and out.resolve() != home and not args.overwrite:
         # the resume would cut that run's curve to the checkpoint's iteration and replace its
         # latest.pt with this one's
