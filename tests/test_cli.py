@@ -75,7 +75,7 @@ def test_eval_run_json(random_policy: str, capsys) -> None:
 
 def test_eval_run_bad_input(random_policy: str, capsys) -> None:
     assert main(["eval", "run", "--policy", random_policy, "--speeds", "9"]) == 2
-    assert "allowed range" in capsys.readouterr().out
+    assert "allowed range" in capsys.readouterr().err
     assert main(["eval", "run", "--policy", "/nonexistent/policy"]) == 2
     for flags, msg in (
         (["--episodes", "0"], "episodes=0: allowed range [1, 100000]"),
@@ -86,11 +86,11 @@ def test_eval_run_bad_input(random_policy: str, capsys) -> None:
         (["--speeds", "1,,2"], "--speeds '1,,2': expected comma-separated numbers"),
     ):
         assert main(["eval", "run", "--policy", random_policy, "--speeds", "1", *flags]) == 2
-        assert msg in capsys.readouterr().out
+        assert msg in capsys.readouterr().err
     bad = Path(random_policy).parent / "bad.json"
     bad.write_text("{not json")
     assert main(["eval", "run", "--policy", random_policy, "--schedule", str(bad)]) == 2
-    assert f"schedule file {bad}: not a JSON file" in capsys.readouterr().out
+    assert f"schedule file {bad}: not a JSON file" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize(
@@ -154,7 +154,7 @@ def test_eval_run_randomization_ranges(random_policy: str, capsys, monkeypatch) 
     assert (
         main([*argv, "--randomization.spring", "1.1", "1.2"]) == 2
     )  # no --dr: it would be dropped
-    assert "add --dr" in capsys.readouterr().out and len(seen) == n
+    assert "add --dr" in capsys.readouterr().err and len(seen) == n
     assert main(argv) == 0 and not seen[-1].enabled  # no --dr: the nominal robot
     with pytest.raises(SystemExit) as e:
         main([*argv, "--dr", "--randomization.spring", "1.2", "1.1"])
@@ -163,7 +163,7 @@ def test_eval_run_randomization_ranges(random_policy: str, capsys, monkeypatch) 
     assert "spring=(1.2, 1.1)" in " ".join((cap.out + cap.err).split())
     n = len(seen)
     assert main([*argv, "--dr", "--randomization.no-enabled"]) == 2  # --dr is the switch
-    assert "switched by --dr" in capsys.readouterr().out and len(seen) == n
+    assert "switched by --dr" in capsys.readouterr().err and len(seen) == n
 
 
 def test_bench_functions_run_on_tiny_sizes() -> None:
@@ -205,13 +205,13 @@ def test_eval_stand_json(tmp_path, capsys) -> None:
     # a mistyped phases file is an error, not random starts reported as apex starts
     short = [*argv[:-1], str(tmp_path / "typo.json"), "--trials", "1", "--nominal-seconds", "1"]
     assert main(short) == 2
-    assert "typo.json not found (--phases none" in capsys.readouterr().out
+    assert "typo.json not found (--phases none" in capsys.readouterr().err
     assert main([*short[:-5], "none", *short[-4:], "--json"]) == 0
     res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert res["success_apex"] is None and 0.0 <= res["success_random"] <= 1.0
     np.savez(lib, qpos=np.tile(NOMINAL_QPOS, (k, 1)), qvel=np.zeros((k, 32)))  # no phases
     assert main([*argv, "--trials", "1", "--nominal-seconds", "1"]) == 2
-    assert "records no clock phase per state" in capsys.readouterr().out
+    assert "records no clock phase per state" in capsys.readouterr().err
 
 
 def test_held_within_windows() -> None:

@@ -66,7 +66,7 @@ def test_ship_stand_records_the_standing_evaluation(checkpoints, tmp_path, capsy
     assert json.loads((out / "meta.json").read_text())["eval"]["status"] == "not evaluated"
     before = _files(out)
     assert main([*argv, "--trials", "1", "--phases", str(tmp_path / "none.json")]) == 2
-    assert "none.json not found: the standing evaluation needs it" in capsys.readouterr().out
+    assert "none.json not found: the standing evaluation needs it" in capsys.readouterr().err
     assert _files(out) == before
     with pytest.raises(SystemExit) as e:  # a run-only flag: refused, not ignored
         main([*argv, "--eval-seconds", "0"])
@@ -76,7 +76,7 @@ def test_ship_stand_records_the_standing_evaluation(checkpoints, tmp_path, capsy
 def test_ship_of_a_missing_checkpoint_exits_2(tmp_path, capsys) -> None:
     out = tmp_path / "never"
     assert main(["ship", "run", "--checkpoint", str(tmp_path / "no.pt"), "--out", str(out)]) == 2
-    assert "not found" in capsys.readouterr().out and not out.exists()
+    assert "not found" in capsys.readouterr().err and not out.exists()
 
 
 def _files(folder: Path) -> dict[str, bytes]:
@@ -107,7 +107,7 @@ def test_a_refused_ship_leaves_the_folder_as_it_was(
     swap = {"STAND": str(checkpoints["stand"]), "JUNK": str(tmp_path / "junk.pt")}
     capsys.readouterr()
     assert main([*argv, *(swap.get(f, f) for f in flags)]) == 2
-    assert message in capsys.readouterr().out
+    assert message in capsys.readouterr().err
     assert _files(out) == before and not (out / ".shipping").exists()
 
 
@@ -126,7 +126,7 @@ def test_a_ship_that_fails_midway_leaves_the_folder_as_it_was(
 
     monkeypatch.setattr(E, "evaluate_run", broken)
     assert main([*argv, "--eval-seconds", "4"]) == 2
-    assert "the evaluation broke" in capsys.readouterr().out
+    assert "the evaluation broke" in capsys.readouterr().err
     assert _files(out) == before and not (out / ".shipping").exists()
     # re-shipping from the folder's own checkpoint keeps it where it is
     again = ["ship", "run", "--checkpoint", str(out / "checkpoint.pt"), "--out", str(out)]
@@ -142,7 +142,7 @@ def test_a_ship_that_fails_midway_leaves_the_folder_as_it_was(
         (out / "file" / "x", "is a file"),
     ):
         assert main([*argv[:-1], str(bad), "--eval-seconds", "0"]) == 2
-        assert message in capsys.readouterr().out
+        assert message in capsys.readouterr().err
     # a failed first ship leaves no folder behind
     assert main([*argv[:-1], str(tmp_path / "new"), "--eval-seconds", "4"]) == 2
     assert not (tmp_path / "new").exists()

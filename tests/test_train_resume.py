@@ -128,7 +128,7 @@ def test_a_resume_that_cannot_continue_is_refused(
     out = tmp_path / "refused"
     path = str(tmp_path / resume) if resume else str(trained)
     assert main(["train", command, *TINY, "--out", str(out), "--resume", path]) == 2
-    assert msg in capsys.readouterr().out
+    assert msg in capsys.readouterr().err
     assert not out.exists()
 
 
@@ -152,13 +152,13 @@ def test_what_stops_a_run_is_said_before_anything_is_built(trained, tmp_path, ca
     for flags, message in cases:
         out = ["--out", str(tmp_path / "new")] if "--out" not in flags else []
         assert main(["train", "run", *TINY, "--envs", "4", *out, *flags]) == 2
-        assert message in capsys.readouterr().out
+        assert message in capsys.readouterr().err
         assert not (tmp_path / "new").exists()
     other = tmp_path / "other-run"  # a resume into another run's folder would cut its curve
     other.mkdir()
     (other / "metrics.csv").write_text("iteration,samples\n1,96\n2,192\n")
     argv = ["train", "run", *TINY, "--resume", str(trained), "--out", str(other)]
     assert main(argv) == 2
-    assert f"holds another run than {trained}'s: --out " in capsys.readouterr().out
+    assert f"holds another run than {trained}'s: --out " in capsys.readouterr().err
     assert (other / "metrics.csv").read_text().endswith("2,192\n")
     assert not (other / "latest.pt").exists()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 
 import tyro
@@ -49,6 +50,35 @@ class EvalRunArgs:
     """Print one JSON object {"speeds": [...]} as the last line."""
 
 
+def _checked_speeds(args: EvalRunArgs) -> list[float]:
+    """The speed list; ValueError on a bad list, gait offset or randomization switch."""
+    try:
+        speeds = [float(s) for s in args.speeds.split(",")]
+    except ValueError:
+        raise ValueError(
+            f"--speeds {args.speeds!r}: expected comma-separated numbers, e.g. 0,1,2"
+        ) from None
+    for flag, v, lim in (
+        ("--ratio-delta", args.ratio_delta, 0.9),
+        ("--freq-delta", args.freq_delta, 2.5),
+    ):
+        if not -lim <= v <= lim:  # also NaN
+            raise ValueError(
+                f"{flag} {v}: allowed range [-{lim}, {lim}] (the schedule's whole range)"
+            )
+    if not args.randomization.enabled:
+        raise ValueError(
+            "--randomization.no-enabled: randomization is switched by --dr (on) or its absence "
+            "(off); --randomization.FIELD LO HI only sets the ranges"
+        )
+    if not args.dr and args.randomization != RandomizationConfig():
+        raise ValueError(
+            "--randomization.FIELD LO HI sets a range drawn with --dr, and --dr is off: add --dr "
+            "(without it the evaluation runs the nominal robot)"
+        )
+    return speeds
+
+
 @command("eval run")
 def eval_run_cmd(argv: list[str], prog: str) -> int:
     args = tyro.cli(EvalRunArgs, args=argv, prog=prog)
@@ -58,26 +88,7 @@ def eval_run_cmd(argv: list[str], prog: str) -> int:
     from cassie_dash.learn.policy import Policy
 
     try:
-        speeds = [float(s) for s in args.speeds.split(",")]
-    except ValueError:
-        print(f"--speeds {args.speeds!r}: expected comma-separated numbers, e.g. 0,1,2")
-        return 2
-    for flag, v, lim in (
-        ("--ratio-delta", args.ratio_delta, 0.9),
-        ("--freq-delta", args.freq_delta, 2.5),
-    ):
-        if not -lim <= v <= lim:  # also NaN
-            print(f"error: {flag} {v}: allowed range [-{lim}, {lim}] (the schedule's whole range)")
-            return 2
-    if not args.randomization.enabled:
-        print("error: --randomization.no-enabled: randomization is switched by --dr (on) or")
-        print("its absence (off); --randomization.FIELD LO HI only sets the ranges")
-        return 2
-    if not args.dr and args.randomization != RandomizationConfig():
-        print("error: --randomization.FIELD LO HI sets a range drawn with --dr, and --dr is off:")
-        print("add --dr (without it the evaluation runs the nominal robot)")
-        return 2
-    try:
+        speeds = _checked_speeds(args)
         policy = Policy.load(args.policy)
         warn_other_policy(args.schedule, args.policy)
         if args.dr:
@@ -99,7 +110,7 @@ def eval_run_cmd(argv: list[str], prog: str) -> int:
             progress=True,
         )
     except (ValueError, FileNotFoundError) as e:
-        print(f"error: {e}")
+        print(f"error: {e}", file=sys.stderr)
         return 2
     table = as_dicts(rows)
     _table(table)
@@ -137,7 +148,7 @@ def eval_stand_cmd(argv: list[str], prog: str) -> int:
     try:
         out = stand_eval(args)
     except (ValueError, FileNotFoundError) as e:
-        print(f"error: {e}")
+        print(f"error: {e}", file=sys.stderr)
         return 2
     _table([out])
     if args.json:

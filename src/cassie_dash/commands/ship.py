@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import sys
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -132,7 +133,7 @@ def _ship(args: ShipArgs | ShipStandArgs) -> int:
     try:
         _check(args, task)
     except (ValueError, FileNotFoundError) as e:
-        print(f"error: {e}")
+        print(f"error: {e}", file=sys.stderr)
         return 2
     out = Path(args.out)
     created = not out.exists()
@@ -144,7 +145,7 @@ def _ship(args: ShipArgs | ShipStandArgs) -> int:
         _build(args, stage)
         built = True
     except (ValueError, FileNotFoundError) as e:
-        print(f"error: {e} ({args.out} is unchanged)")
+        print(f"error: {e} ({args.out} is unchanged)", file=sys.stderr)
         return 2
     finally:
         if not built:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 import threading
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -218,7 +219,7 @@ def _train(name: str, args: TrainRunArgs | TrainStandArgs) -> int:
 
     refused = preflight(args)
     if refused:
-        print(f"train {name}: {refused}")
+        print(f"train {name}: {refused}", file=sys.stderr)
         return 2
     task_cfg = replace(args.task, num_envs=args.envs, nthread=args.threads, seed=args.seed)
     lib = getattr(task_cfg, "pose_library", None)
@@ -344,7 +345,7 @@ def _parse(cls: type[A], name: str, argv: list[str], prog: str) -> A | None:
     try:
         defaults, notes, done = resume_defaults(cls, name, path)
     except (ValueError, FileNotFoundError) as e:
-        print(f"train {name}: {e}")
+        print(f"train {name}: {e}", file=sys.stderr)
         return None
     args = tyro.cli(cls, args=argv, prog=prog, default=defaults)
     keep = ("task.", "ppo.", "envs", "seed", "samples")
