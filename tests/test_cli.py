@@ -29,6 +29,8 @@ def test_lists_commands(capsys) -> None:
     for name in ("train run", "eval run", "bench sim", "ship run"):
         assert name in out
     assert main(["no-such-command"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown command 'no-such-command'" in err and "train run" in err
 
 
 @pytest.mark.parametrize("module", ["cassie_dash", "cassie_dash.cli"])

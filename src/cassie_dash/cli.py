@@ -141,10 +141,14 @@ def _dispatch(argv: list[str]) -> int:
         name = " ".join(argv[:n_words])
         if len(argv) >= n_words and name in COMMANDS:
             return COMMANDS[name](argv[n_words:], f"cassie-dash {name}")
-    print("usage: cassie-dash <command> [flags]\ncommands:")
+    asked = not argv or argv[0] in ("-h", "--help")
+    stream = sys.stdout if asked else sys.stderr
+    if not asked:
+        print(f"error: unknown command {' '.join(argv[:2])!r}", file=stream)
+    print("usage: cassie-dash <command> [flags]\ncommands:", file=stream)
     for name in sorted(COMMANDS):
-        print(f"  {name}")
-    return 0 if not argv or argv[0] in ("-h", "--help") else 2
+        print(f"  {name}", file=stream)
+    return 0 if asked else 2
 
 
 if __name__ == "__main__":  # `python -m cassie_dash.cli`: dispatch through the imported module,
