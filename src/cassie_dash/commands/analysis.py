@@ -43,7 +43,9 @@ class SearchArgs:
 
 @dataclass
 class MechanicsArgs:
-    """Running mechanics per speed (hand-tuned, human, optimized) and a figure like the paper's."""
+    """Running mechanics per speed and a figure like the paper's: rows `hand` (hand-tuned
+    schedule), `optimized` (the search's top-5 gaits averaged), `fitted` (its cubic schedule)
+    and `human` (published human running data)."""
 
     policy: str = "policies/run"
     """Policy folder, policy.pt or training checkpoint."""
