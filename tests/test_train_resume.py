@@ -162,3 +162,13 @@ def test_what_stops_a_run_is_said_before_anything_is_built(trained, tmp_path, ca
     assert f"holds another run than {trained}'s: --out " in capsys.readouterr().err
     assert (other / "metrics.csv").read_text().endswith("2,192\n")
     assert not (other / "latest.pt").exists()
+
+
+@pytest.mark.parametrize(
+    ("substeps", "timestep"), [(12, 0.025 / 12), (50, 0.0005), (25, 0.001), (5, 0.005)]
+)
+def test_every_25_ms_policy_step_is_accepted(substeps: int, timestep: float) -> None:
+    from cassie_dash.commands.train import _policy_step
+
+    assert _policy_step(substeps, timestep) is None
+    assert "give --task.substeps" in (_policy_step(substeps + 1, timestep) or "")
