@@ -162,6 +162,12 @@ def test_what_stops_a_run_is_said_before_anything_is_built(trained, tmp_path, ca
     assert f"holds another run than {trained}'s: --out " in capsys.readouterr().err
     assert (other / "metrics.csv").read_text().endswith("2,192\n")
     assert not (other / "latest.pt").exists()
+    shelf = tmp_path / "shelf"  # a checkpoint kept outside a run folder (as policies/ keeps them)
+    shelf.mkdir()
+    shutil.copy(trained, shelf / "kept.pt")
+    assert main([*argv[:-4], "--resume", str(shelf / "kept.pt"), "--out", str(other)]) == 2
+    err = capsys.readouterr().err
+    assert "holds another run" in err and "own run folder" not in err
 
 
 @pytest.mark.parametrize(

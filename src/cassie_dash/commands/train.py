@@ -192,11 +192,12 @@ def preflight(args: TrainRunArgs | TrainStandArgs) -> str | None:
     if held and home is not None and out.resolve() != home and not args.overwrite:
         # the resume would cut that run's curve to the checkpoint's iteration and replace its
         # latest.pt with this one's
+        own = (home / LATEST).exists() or (home / "metrics.csv").exists()  # a run folder
+        hint = f"--out {_rel(home)} goes on in the checkpoint's own run folder, " if own else ""
         return (
-            f"--out {args.out} holds another run than {args.resume}'s: --out {_rel(home)} goes "
-            "on in the checkpoint's own folder, a new --out starts a folder for the resume, "
-            "--overwrite resumes into it anyway (its curve past the checkpoint and its "
-            "latest.pt are replaced)"
+            f"--out {args.out} holds another run than {args.resume}'s: {hint}a new --out "
+            "starts a folder for the resume, --overwrite resumes into it anyway (its curve past "
+            "the checkpoint and its latest.pt are replaced)"
         )
     refused = _policy_step(args.task.substeps, args.task.model.timestep)
     if refused:
