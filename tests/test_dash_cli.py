@@ -348,7 +348,7 @@ def test_dash_video_renders_every_recorded_frame(policies, tmp_path) -> None:
 
 def test_stop_study_env_overrides_reach_the_env() -> None:
     """A study's `env_overrides` configure its env: randomized robots with the sensor noise off."""
-    from cassie_dash.dash.trials import stop_study
+    from cassie_dash.dash.studies import stop_study
     from cassie_dash.tasks.env import NoiseConfig
 
     cfg = DashConfig(distance=1.0, stand_s=0.1, accel_s=0.1, max_race_s=0.1, decel_s=0.1)

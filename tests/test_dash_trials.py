@@ -9,7 +9,8 @@ import pytest
 import torch
 
 from cassie_dash.dash.splits import crossing_times, split_marks
-from cassie_dash.dash.trials import splits_of, summarize, wilson
+from cassie_dash.dash.studies import wilson
+from cassie_dash.dash.trials import splits_of, summarize
 
 from .dash_fakes import CFG, DT, PHASES, FakeEnv, FakePolicy, run_fake
 
@@ -27,7 +28,7 @@ def test_mcnemar_p_against_enumeration(b: int, c: int) -> None:
     at least as lopsided as the observed one (two-sided, capped at 1)."""
     from itertools import product
 
-    from cassie_dash.dash.trials import mcnemar_p
+    from cassie_dash.dash.studies import mcnemar_p
 
     n, k = b + c, min(b, c)
     extreme = sum(1 for s in product((0, 1), repeat=n) if min(sum(s), n - sum(s)) <= k)
@@ -37,7 +38,7 @@ def test_mcnemar_p_against_enumeration(b: int, c: int) -> None:
 def test_stop_pairs_counts_each_trial_once() -> None:
     """Trial i of every strategy is one pair: both / only a / only b / neither add up."""
     from cassie_dash.dash.outcome import DashOutcome
-    from cassie_dash.dash.trials import stop_pairs
+    from cassie_dash.dash.studies import stop_pairs
 
     ok = torch.tensor([[1, 1, 0, 0, 1], [1, 0, 1, 0, 1], [0, 0, 0, 0, 1]], dtype=torch.bool)
     n = ok.numel()
@@ -152,9 +153,10 @@ def test_split_marks() -> None:
 def test_speed_study_rows_on_a_scripted_dash(monkeypatch, tmp_path) -> None:
     """One row per speed with its own trials; the scripted robot cruises at the command, so
     cruising = speed and the start costs the ramp's lost distance at every speed."""
-    from cassie_dash.dash import trials as T
+    from cassie_dash.dash import studies as T
+    from cassie_dash.dash import trials
 
-    monkeypatch.setattr(T, "make_dash_env", lambda n, **kw: FakeEnv(n))
+    monkeypatch.setattr(trials, "make_dash_env", lambda n, **kw: FakeEnv(n))
     monkeypatch.setattr(T, "place_at_start", lambda env, x0, source=None: env.place(x0))
     rows, out, _ = T.speed_study(
         FakePolicy(1.0), FakePolicy(0.0), PHASES, [1.0, 2.0], CFG, trials=3

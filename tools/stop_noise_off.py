@@ -11,6 +11,7 @@ import json
 import sys
 from pathlib import Path
 
+from cassie_dash.dash import studies as S
 from cassie_dash.dash import trials as T
 from cassie_dash.dash.config import DashConfig
 from cassie_dash.tasks.env import NoiseConfig
@@ -20,13 +21,13 @@ def main(trials: int = 50, speed: float = 5.0, out: str = "runs/stop_noise_off")
     run, stand = T.load_policies("policies/run", "policies/stand")
     phases = T.phases_for("policies/run")
     cfg = DashConfig(speed=speed)
-    rows, outcome, env = T.stop_study(
+    rows, outcome, env = S.stop_study(
         run, stand, phases, cfg, trials=trials, dr=True,
         env_overrides={"noise": NoiseConfig(enabled=False)},
     )  # fmt: skip
     T.write_trials_csv(outcome, Path(out) / "trials.csv")
     T.write_robots_csv(env, outcome, Path(out) / "robots.csv", robots=trials)
-    for r in [*rows, *T.stop_pairs(outcome, trials)]:
+    for r in [*rows, *S.stop_pairs(outcome, trials)]:
         print(json.dumps(r), flush=True)
 
 

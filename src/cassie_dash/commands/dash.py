@@ -167,6 +167,7 @@ def _study(
     """--study-speed or --study-stop: the study's table and CSV (the stop study also its paired
     comparison, stop_pairs.csv), trials.csv, splits.csv and with --dr robots.csv (the studies
     pair robots: trial i of every group drives robot i)."""
+    from cassie_dash.dash import studies as S
     from cassie_dash.dash import trials as T
 
     out = Path(args.out)
@@ -174,16 +175,16 @@ def _study(
         from cassie_dash.dash.figures import plot_speed_study
 
         speeds = list(args.study_speed)
-        rows, outcome, env = T.speed_study(run_p, stand_p, phases, speeds, cfg, trials=n, **common)
-        T.write_speed_study_csv(rows, out / "speed_study.csv")
+        rows, outcome, env = S.speed_study(run_p, stand_p, phases, speeds, cfg, trials=n, **common)
+        S.write_speed_study_csv(rows, out / "speed_study.csv")
         plot_speed_study(rows, out / "speed_study.png", cfg.distance)
         written = [out / "speed_study.csv", out / "speed_study.png"]
         meta = {"trials_per_speed": n, "stop": cfg.stop}
     else:
-        rows, outcome, env = T.stop_study(run_p, stand_p, phases, cfg, trials=n, **common)
-        pairs = T.stop_pairs(outcome, n)
-        T.write_study_csv(rows, out / "stop_study.csv")
-        T.write_study_csv(pairs, out / "stop_pairs.csv")
+        rows, outcome, env = S.stop_study(run_p, stand_p, phases, cfg, trials=n, **common)
+        pairs = S.stop_pairs(outcome, n)
+        S.write_study_csv(rows, out / "stop_study.csv")
+        S.write_study_csv(pairs, out / "stop_pairs.csv")
         written = [out / "stop_study.csv", out / "stop_pairs.csv"]
         meta = {"trials_per_strategy": n, "speed": cfg.speed, "pairs": pairs}
     written += T.write_trials_csv(outcome, out / "trials.csv")

@@ -111,7 +111,7 @@ ICRA 2023): three at 4 m/s; at 5 m/s it reports about 22 s."""
 
 
 def plot_speed_study(rows: list[dict], path: str | Path, distance: float = 100.0) -> None:
-    """Race time vs speed command (`trials.speed_study` rows): the mean race time, the course
+    """Race time vs speed command (`studies.speed_study` rows): the mean race time, the course
     at the cruising speed alone (race time less the start's cost), `distance` at the command,
     and (for 100 m) the paper's simulated dashes."""
     v = np.array([r["speed"] for r in rows], dtype=float)
