@@ -11,17 +11,14 @@ import pytest
 import torch
 
 from cassie_dash.analysis.rollout import Trace, cost_of_transport
-from cassie_dash.analysis.search import (
+from cassie_dash.analysis.scoring import (
     COST_NAMES,
-    SearchConfig,
     fit_schedule,
-    gait_grid,
     normalize_costs,
     scores,
-    settle_steps,
     top_ranks,
-    window_costs,
 )
+from cassie_dash.analysis.search import SearchConfig, gait_grid, settle_steps, window_costs
 from cassie_dash.commands.analysis import search_main
 from cassie_dash.gait.schedule import Polynomial, resolve
 from cassie_dash.model.constants import JOINT_TORQUE_LIMIT, NOLOAD_SPEED_JOINT, TOTAL_MASS
