@@ -17,7 +17,7 @@ from cassie_dash.dash.poses import PoseConfig, collect_poses, save_poses
 from cassie_dash.dash.trials import make_dash_env
 from cassie_dash.learn.interface import policy_sha256
 from cassie_dash.learn.policy import Policy, PolicyNet
-from cassie_dash.tasks.stand import load_pose_library
+from cassie_dash.tasks.stand import load_pose_library, pose_library_source
 
 SHORT = [
     "--distance", "1", "--stand-s", "0.1", "--accel-s", "0.1", "--max-race-s", "0.2",
@@ -204,6 +204,28 @@ def test_pose_library_roundtrip(tmp_path) -> None:
     cmds = np.unique(back["command"].numpy())
     assert all(np.isclose(c, 0.0) or np.isclose(c, -0.2) for c in cmds)
     assert path.stat().st_size < 1_000_000
+    assert pose_library_source(path) is None  # it records no running policy unless told
+    save_poses(lib, path, policy={"path": "p", "weights": "abc"}, cfg=cfg)
+    assert pose_library_source(path)["policy"] == {"path": "p", "weights": "abc"}
+    assert pose_library_source(path)["config"]["commands"] == [0.0, -0.2]
+    assert load_pose_library(path).keys() == back.keys()  # the record is not a pose array
+
+
+def test_dash_warns_of_a_standing_policy_tuned_on_another_runner(policies, tmp_path) -> None:
+    """A standing policy records whose pose library it was trained on; the dash warns when it
+    catches another running policy, names none when it is the same or nothing is recorded."""
+    from cassie_dash.dash.trials import load_policies, stand_tuned_on_other
+    from cassie_dash.learn.interface import policy_record
+
+    other = tmp_path / "other"
+    Policy(PolicyNet(40, 10, rnn_hidden_dim=8, hidden_dims=(8,))).save(other)
+    run, stand = load_policies(policies["run"], policies["stand"])
+    assert stand_tuned_on_other(stand, policies["run"]) is None  # nothing recorded
+    stand.meta["config"] = {"train": {"extra": {"pose_library_policy": policy_record(other)}}}
+    assert stand_tuned_on_other(stand, str(other)) is None
+    warning = stand_tuned_on_other(stand, policies["run"])
+    assert "pose library was measured on another policy" in warning and str(other) in warning
+    assert f"poses --policy {policies['run']}" in warning
 
 
 def test_pose_library_of_randomized_robots() -> None:

@@ -45,3 +45,21 @@ def test_merge_rejects_mismatched_shapes(tmp_path: Path) -> None:
     write_lib(tmp_path / "b.npz", 3, 0.0, nq=30)
     with pytest.raises(ValueError, match="qpos"):
         tool.merge([tmp_path / "a.npz", tmp_path / "b.npz"])
+
+
+def test_merge_keeps_a_common_source_only(tmp_path: Path) -> None:
+    """The merged library names the running policy only if every input names the same one."""
+    from cassie_dash.dash.poses import save_poses
+    from cassie_dash.tasks.stand import pose_library_source
+
+    tool = load_tool()
+    for name, weights in (("a", "w1"), ("b", "w1"), ("c", "w2")):
+        write_lib(tmp_path / f"{name}.npz", 2, 0.0)
+        lib = dict(np.load(tmp_path / f"{name}.npz"))
+        save_poses(lib, tmp_path / f"{name}.npz", policy={"path": name, "weights": weights})
+    out = tmp_path / "out.npz"
+    tool.main([str(out), str(tmp_path / "a.npz"), str(tmp_path / "b.npz")])
+    assert pose_library_source(out)["policy"] == {"path": "a", "weights": "w1"}
+    assert np.load(out)["qpos"].shape == (4, 35)
+    tool.main([str(out), str(tmp_path / "a.npz"), str(tmp_path / "c.npz")])
+    assert pose_library_source(out) is None

@@ -178,3 +178,25 @@ def test_every_25_ms_policy_step_is_accepted(substeps: int, timestep: float) -> 
 
     assert _policy_step(substeps, timestep) is None
     assert "give --task.substeps" in (_policy_step(substeps + 1, timestep) or "")
+
+
+def test_train_stand_records_whose_pose_library_it_learned(tmp_path) -> None:
+    """The standing checkpoint names the running policy its pose library came from, which the
+    dash compares with the running policy it hands over from."""
+    import numpy as np
+
+    from cassie_dash.dash.poses import save_poses
+
+    lib = {k: np.zeros((3,), np.float32) for k in ("phase", "command", "ratio", "freq")}
+    lib["qpos"] = np.zeros((3, 35), np.float32)
+    lib["qvel"] = np.zeros((3, 32), np.float32)
+    lib["qpos"][:, 2] = 1.0  # height
+    lib["qpos"][:, 3] = 1.0  # identity quaternion
+    source = {"path": "policies/x", "sha256": "s", "weights": "w"}
+    save_poses(lib, tmp_path / "poses.npz", policy=source)
+    out = tmp_path / "stand"
+    argv = ["train", "stand", *TINY, "--envs", "4", "--ppo.num-mini-batches", "1"]
+    poses = ["--task.pose-library", str(tmp_path / "poses.npz")]
+    argv += ["--samples", "1", "--out", str(out), *poses]
+    assert main(argv) == 0
+    assert _config(out / "latest.pt")["train"]["extra"]["pose_library_policy"] == source

@@ -3,7 +3,9 @@
 Usage: .venv/bin/python tools/merge_poses.py OUT IN [IN ...]
 
 Every input must hold the same arrays with the same trailing shapes (qpos, qvel, phase,
-command, ratio, freq); rows are concatenated in the order given and written atomically.
+command, ratio, freq); rows are concatenated in the order given and written atomically. The
+merged library records the running policy the inputs were recorded from if they all name the
+same one (else none).
 Used to train a standing policy on the nominal robot's stop states and randomized robots'
 together (docs/TRAINING.md, session 27).
 """
@@ -16,10 +18,20 @@ from pathlib import Path
 import numpy as np
 
 from cassie_dash.dash.poses import save_poses
+from cassie_dash.tasks.stand import POSE_SOURCE_KEY, pose_library_source
+
+
+def common_policy(paths: list[Path]) -> dict | None:
+    """The running policy every input records (the same weights), else None."""
+    policies = [(pose_library_source(p) or {}).get("policy") for p in paths]
+    first = policies[0]
+    if not first or any(not q or q.get("weights") != first.get("weights") for q in policies):
+        return None
+    return first
 
 
 def merge(paths: list[Path]) -> dict[str, np.ndarray]:
-    libs = [dict(np.load(p)) for p in paths]
+    libs = [{k: v for k, v in np.load(p).items() if k != POSE_SOURCE_KEY} for p in paths]
     keys = sorted(libs[0])
     for p, lib in zip(paths, libs, strict=True):
         if sorted(lib) != keys:
@@ -36,7 +48,7 @@ def main(argv: list[str]) -> None:
         raise SystemExit(__doc__)
     out, ins = Path(argv[0]), [Path(a) for a in argv[1:]]
     lib = merge(ins)
-    save_poses(lib, out)
+    save_poses(lib, out, policy=common_policy(ins))
     print(f"{out}: {lib['qpos'].shape[0]} poses from {len(ins)} libraries")
 
 

@@ -139,6 +139,7 @@ def poses_cmd(argv: list[str], prog: str) -> int:
 
 def _poses(args: PosesArgs) -> int:
     from cassie_dash.dash.poses import PoseConfig, collect_poses, save_poses
+    from cassie_dash.learn.interface import policy_record
 
     check_out(args.out, "file")
     check_threads(args.threads)
@@ -147,7 +148,7 @@ def _poses(args: PosesArgs) -> int:
         nthread=args.threads, stop_freq=args.stop_freq, dr=args.dr,
     )  # fmt: skip
     lib = collect_poses(load_run_policy(args.policy), cfg, progress=True)
-    save_poses(lib, args.out)
+    save_poses(lib, args.out, policy=policy_record(args.policy), cfg=cfg)
     k, size = int(lib["qpos"].shape[0]), Path(args.out).stat().st_size
     cmds = sorted({round(float(c), 3) for c in lib["command"]})
     print(f"wrote {args.out}: {k} poses, {size / 1024:.0f} KiB, commands {cmds}")

@@ -227,6 +227,12 @@ def _train(name: str, args: TrainRunArgs | TrainStandArgs) -> int:
     if lib and not Path(lib).exists():
         print(f"pose library {lib} missing: nominal starts only")
         task_cfg = replace(task_cfg, pose_library=None)
+    extra = {}
+    if getattr(task_cfg, "pose_library", None):
+        from cassie_dash.tasks.stand import pose_library_source
+
+        source = pose_library_source(task_cfg.pose_library)  # whose stop states it catches
+        extra["pose_library_policy"] = (source or {}).get("policy")
     sim = None
     if args.backend == "warp":
         from cassie_dash.sim.warp import WarpSim
@@ -245,6 +251,7 @@ def _train(name: str, args: TrainRunArgs | TrainStandArgs) -> int:
         collect_threads=args.collect_threads,
         device=args.device,
         progress=args.progress,
+        extra=extra,
     )
     runner = Runner(env, ppo, train, obs_layout=env.obs_layout())
     timer = None

@@ -7,11 +7,15 @@ command, slow walking up to 1 m/s), hand-tuned gait at each command; after a set
 `every`-th step of each world still standing is kept. With `stop_freq` the worlds at commands
 <= 0 step at the dash's stop clock; with `dr` each world is a randomized robot. Stored as a
 compressed .npz (< 1 MB): qpos (K, 35), qvel (K, 32), phase (K,), command (K,), ratio (K,),
-freq (K,) (float32).
+freq (K,) (float32), and `source_json`: the running policy it was recorded from
+(`learn.interface.policy_record`) and the settings, so a standing policy trained on the library
+can say whose stop states it learned to catch (`train stand` stores it, the dash checks it).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -22,6 +26,7 @@ import torch
 from cassie_dash.checks import check_ranges
 from cassie_dash.dash.phases import check_stop_freq
 from cassie_dash.io import atomic_write
+from cassie_dash.tasks.stand import POSE_SOURCE_KEY
 
 
 @dataclass(frozen=True)
@@ -119,11 +124,21 @@ def collect_poses(
     return lib
 
 
-def save_poses(lib: dict[str, np.ndarray], path: str | Path) -> None:
-    """Write the library as a compressed .npz, atomically."""
+def save_poses(
+    lib: dict[str, np.ndarray],
+    path: str | Path,
+    policy: dict | None = None,
+    cfg: PoseConfig | None = None,
+) -> None:
+    """Write the library as a compressed .npz, atomically; `policy` (`policy_record` of the
+    running policy) and `cfg` go into its `source_json` entry."""
+    arrays = dict(lib)
+    if policy is not None or cfg is not None:
+        source = {"policy": policy, "config": dataclasses.asdict(cfg) if cfg else None}
+        arrays[POSE_SOURCE_KEY] = np.array(json.dumps(source))
 
     def write(tmp: str) -> None:
         with open(tmp, "wb") as f:  # a file object: np.savez would append '.npz' to a name
-            np.savez_compressed(f, **lib)
+            np.savez_compressed(f, **arrays)
 
     atomic_write(path, write)

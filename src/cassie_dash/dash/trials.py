@@ -89,8 +89,29 @@ def load_policies(run_path: str | Path, stand_path: str | Path) -> tuple[Any, An
     gone = [m for m in (_missing(run_path, "run"), _missing(stand_path, "stand")) if m]
     if gone:
         raise FileNotFoundError("; ".join(gone))
-    return Policy.load(run_path, obs_dim=RUN_OBS_DIM), Policy.load(
-        stand_path, obs_dim=STAND_OBS_DIM
+    run = Policy.load(run_path, obs_dim=RUN_OBS_DIM)
+    stand = Policy.load(stand_path, obs_dim=STAND_OBS_DIM)
+    warning = stand_tuned_on_other(stand, run_path)
+    if warning:
+        import sys
+
+        print(warning, file=sys.stderr)
+    return run, stand
+
+
+def stand_tuned_on_other(stand: Any, run_path: str | Path) -> str | None:
+    """A warning if the standing policy was trained on the pose library of another running
+    policy than `run_path` (the states it learned to catch at the stop are that policy's, and
+    a stop from another policy's stepping may fall); None if the same or not recorded."""
+    train = stand.meta.get("config", {}).get("train", {})
+    recorded = (train.get("extra") or {}).get("pose_library_policy")
+    warning = measured_on_other(recorded, run_path, "the standing policy's pose library")
+    if warning is None:
+        return None
+    return (
+        f"{warning}: the stop may fall. Fine-tune the standing policy on this one's stop states "
+        f"(`cassie-dash poses --policy {run_path} --dr --repeats 6 --out POSES`, then `train "
+        "stand --resume ... --task.pose-library POSES`: README, 'Your own running policy')"
     )
 
 

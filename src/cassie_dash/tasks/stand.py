@@ -10,6 +10,7 @@ See `CassieEnv` for the order of operations inside a step.
 
 from __future__ import annotations
 
+import json
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -79,17 +80,37 @@ def mirrored_library(lib: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
     return out
 
 
+POSE_SOURCE_KEY = "source_json"
+"""The .npz entry (a JSON string) naming the running policy a pose library was recorded from."""
+
+
 def load_pose_library(path: str | Path) -> dict[str, torch.Tensor]:
     """Read an .npz pose library (qpos (K, 35), qvel (K, 32), phase (K,), ...)."""
     try:
         with np.load(path, allow_pickle=False) as z:
-            lib = {k: torch.tensor(z[k], dtype=torch.float32) for k in z.files}
+            lib = {
+                k: torch.tensor(z[k], dtype=torch.float32) for k in z.files if k != POSE_SOURCE_KEY
+            }
     except (ValueError, OSError, zipfile.BadZipFile, AttributeError) as e:
         raise ValueError(f"pose library {path}: not an .npz of arrays ({e})") from None
     for key, dim in (("qpos", 35), ("qvel", 32)):
         if key not in lib or lib[key].ndim != 2 or lib[key].shape[1] != dim:
             raise ValueError(f"pose library {path}: needs '{key}' of shape (K, {dim})")
     return lib
+
+
+def pose_library_source(path: str | Path) -> dict | None:
+    """What a pose library records of the running policy it was recorded from (`policy`:
+    `learn.interface.policy_record`, and the recording's settings); None if it records nothing
+    (libraries written before session 41) or cannot be read."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            if POSE_SOURCE_KEY not in z.files:
+                return None
+            source = json.loads(str(z[POSE_SOURCE_KEY]))
+    except (ValueError, OSError, zipfile.BadZipFile):
+        return None
+    return source if isinstance(source, dict) else None
 
 
 class StandTask(CassieEnv):
