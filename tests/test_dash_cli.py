@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -383,3 +384,15 @@ def test_stop_study_env_overrides_reach_the_env() -> None:
     assert [r["trials"] for r in rows] == [1, 1, 1]
     _, _, noisy = stop_study(ZeroPolicy(), ZeroPolicy(), ph, cfg, trials=1, dr=True, nthread=1)
     assert noisy.cfg.noise.enabled
+
+
+def test_the_shipped_standing_policy_names_the_shipped_runner() -> None:
+    """policies/stand records the running policy whose stop states it was tuned on: the
+    shipped pair dashes without a warning, another running policy with it gets one."""
+    from cassie_dash.dash.trials import stand_tuned_on_other
+
+    root = Path(__file__).resolve().parents[1] / "policies"
+    stand = Policy.load(root / "stand")
+    assert stand_tuned_on_other(stand, root / "run") is None
+    other = root / "campaign" / "scratch" / "w128_s1.pt"
+    assert "another policy (policies/run)" in stand_tuned_on_other(stand, other)
