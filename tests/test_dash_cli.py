@@ -226,7 +226,7 @@ def test_dash_warns_of_a_standing_policy_tuned_on_another_runner(policies, tmp_p
     assert stand_tuned_on_other(stand, str(other)) is None
     warning = stand_tuned_on_other(stand, policies["run"])
     assert "pose library was measured on another policy" in warning and str(other) in warning
-    assert f"poses --policy {policies['run']}" in warning
+    assert f"stop states of {policies['run']} first" in warning
 
 
 def test_pose_library_of_randomized_robots() -> None:

@@ -109,9 +109,9 @@ def stand_tuned_on_other(stand: Any, run_path: str | Path) -> str | None:
     if warning is None:
         return None
     return (
-        f"{warning}: the stop may fall. Fine-tune the standing policy on this one's stop states "
-        f"(`cassie-dash poses --policy {run_path} --dr --repeats 6 --out POSES`, then `train "
-        "stand --resume ... --task.pose-library POSES`: README, 'Your own running policy')"
+        f"{warning}: the stop may fall; tune a standing policy on the stop states of "
+        f"{run_path} first (`cassie-dash poses`, `train stand --resume`: README, 'Your own "
+        "running policy in the dash')"
     )
 
 
