@@ -200,3 +200,21 @@ def test_train_stand_records_whose_pose_library_it_learned(tmp_path) -> None:
     argv += ["--samples", "1", "--out", str(out), *poses]
     assert main(argv) == 0
     assert _config(out / "latest.pt")["train"]["extra"]["pose_library_policy"] == source
+
+
+def test_the_runs_own_options_reach_the_runner(tmp_path, capsys) -> None:
+    """--log-interval, --random-episode-starts and --no-check-for-nan set the TrainConfig the
+    run records; a log interval below 1 is refused before the run folder is made."""
+    out = tmp_path / "run"
+    argv = ["train", "run", *TINY, "--envs", "4", "--ppo.num-mini-batches", "1", "--samples", "1"]
+    flags = ["--log-interval", "5", "--random-episode-starts", "--no-check-for-nan"]
+    assert main([*argv, "--out", str(out), *flags]) == 0
+    train = _config(out / "latest.pt")["train"]
+    assert (train["log_interval"], train["init_at_random_ep_len"]) == (5, True)
+    assert train["check_for_nan"] is False
+    bad = tmp_path / "bad"
+    with pytest.raises(SystemExit) as e:  # tyro reports the check's ValueError
+        main([*argv, "--out", str(bad), "--log-interval", "0"])
+    assert e.value.code == 2
+    assert "log_interval=0: allowed range [1" in " ".join(capsys.readouterr().err.split())
+    assert not bad.exists()

@@ -77,6 +77,14 @@ class _TrainArgs:
     """Wall-clock budget [s]: save a checkpoint and stop when it is used (e.g. a GPU lease)."""
     progress: bool = True
     """Show the progress bar."""
+    log_interval: int = 1
+    """Iterations between TensorBoard writes (metrics.csv gets every iteration)."""
+    random_episode_starts: bool = False
+    """At a fresh start, seeded random episode clocks, so that time-outs do not all fall due
+    in one iteration (rsl_rl's init_at_random_ep_len)."""
+    check_for_nan: bool = True
+    """Stop with an error if the task hands the learner a NaN observation or reward: a check
+    that the task's own guard (a diverging world is flagged, reset and its NaN zeroed) held."""
     ppo: PPOConfig = field(default_factory=campaign_ppo)
     """PPO config, e.g. --ppo.learning-rate 1e-4."""
 
@@ -85,6 +93,7 @@ class _TrainArgs:
         checks = {"envs": (self.envs, 1, 1_000_000), "threads": (self.threads, 1, 1024)}
         checks["collect_threads"] = (self.collect_threads, 0, 1024)
         checks["samples"] = (self.samples, 1, 10**13)
+        checks["log_interval"] = (self.log_interval, 1, 10**9)
         if self.max_seconds is not None:
             checks["max_seconds"] = (self.max_seconds, 0.0, 1e9)
         check_ranges("train", checks, open_low=("max_seconds",))
@@ -251,6 +260,9 @@ def _train(name: str, args: TrainRunArgs | TrainStandArgs) -> int:
         collect_threads=args.collect_threads,
         device=args.device,
         progress=args.progress,
+        log_interval=args.log_interval,
+        init_at_random_ep_len=args.random_episode_starts,
+        check_for_nan=args.check_for_nan,
         extra=extra,
     )
     runner = Runner(env, ppo, train, obs_layout=env.obs_layout())
