@@ -24,10 +24,15 @@ def random_policy(tmp_path_factory) -> str:
 
 
 def test_lists_commands(capsys) -> None:
-    assert main([]) == 0
-    out = capsys.readouterr().out
-    for name in ("train run", "eval run", "bench sim", "ship run"):
-        assert name in out
+    """`cassie-dash --help` lists every command with its one-line summary."""
+    from cassie_dash.cli import COMMANDS, SUMMARIES
+
+    assert main(["--help"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    for name in ("train run", "eval run", "bench sim", "ship run", "dash", "search"):
+        assert SUMMARIES[name]
+        assert any(ln.split() == [*name.split(), *SUMMARIES[name].split()] for ln in lines), name
+    assert set(SUMMARIES) == set(COMMANDS)
     assert main(["no-such-command"]) == 2
     err = capsys.readouterr().err
     assert "unknown command 'no-such-command'" in err and "train run" in err

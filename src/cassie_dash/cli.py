@@ -24,11 +24,15 @@ from cassie_dash.checks import check_ranges
 
 Command = Callable[[list[str], str], int]
 COMMANDS: dict[str, Command] = {}
+SUMMARIES: dict[str, str] = {}
+"""One line per command for `cassie-dash --help` (`cassie-dash CMD --help` has the rest)."""
 
 
-def command(name: str) -> Callable[[Command], Command]:
+def command(name: str, summary: str) -> Callable[[Command], Command]:
+    """Register ``fn`` as `cassie-dash NAME` (one or two words)."""
+
     def deco(fn: Command) -> Command:
-        COMMANDS[name] = fn
+        COMMANDS[name], SUMMARIES[name] = fn, summary
         return fn
 
     return deco
@@ -49,7 +53,7 @@ class BenchSimArgs:
     """Print one JSON object {"results": [...]} as the last line."""
 
 
-@command("bench sim")
+@command("bench sim", "policy steps/s of the batched simulator vs plain mj_step loops")
 def bench_sim_cmd(argv: list[str], prog: str) -> int:
     args = tyro.cli(BenchSimArgs, args=argv, prog=prog)
     from cassie_dash.sim.bench import bench_sim
@@ -83,7 +87,7 @@ class BenchEnvArgs:
         )
 
 
-@command("bench env")
+@command("bench env", "task steps/s vs the simulator alone")
 def bench_env_cmd(argv: list[str], prog: str) -> int:
     args = tyro.cli(BenchEnvArgs, args=argv, prog=prog)
     from cassie_dash.tasks.bench import bench_env
@@ -145,9 +149,11 @@ def _dispatch(argv: list[str]) -> int:
     stream = sys.stdout if asked else sys.stderr
     if not asked:
         print(f"error: unknown command {' '.join(argv[:2])!r}", file=stream)
-    print("usage: cassie-dash <command> [flags]\ncommands:", file=stream)
+    print("usage: cassie-dash <command> [flags]   (cassie-dash <command> --help)\n", file=stream)
+    width = max(map(len, COMMANDS))
+    print("commands:", file=stream)
     for name in sorted(COMMANDS):
-        print(f"  {name}", file=stream)
+        print(f"  {name:<{width}}  {SUMMARIES.get(name, '')}".rstrip(), file=stream)
     return 0 if asked else 2
 
 

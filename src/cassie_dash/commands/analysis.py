@@ -213,11 +213,11 @@ def _plain(v: Any) -> Any:
     return None if isinstance(v, float) and v != v else v
 
 
-@command("search")
+@command("search", "gait-parameter search: scores, top 5, the optimized schedule")
 def search_cmd(argv: list[str], prog: str) -> int:
     return search_main(argv, prog)
 
 
-@command("mechanics")
+@command("mechanics", "running mechanics vs human running, with a figure")
 def mechanics_cmd(argv: list[str], prog: str) -> int:
     return mechanics_main(argv, prog)

@@ -40,7 +40,7 @@ class BenchWarpArgs:
         check_ranges("bench warp", checks)
 
 
-@command("bench warp")
+@command("bench warp", "policy steps/s of the MuJoCo Warp backend (GPU)")
 def bench_warp_cmd(argv: list[str], prog: str) -> int:
     args = tyro.cli(BenchWarpArgs, args=argv, prog=prog)
     for n in args.worlds:
@@ -129,7 +129,7 @@ class BenchTrainArgs:
         check_ranges("bench train", checks)
 
 
-@command("bench train")
+@command("bench train", "training samples/s (collection + update) vs the task alone")
 def bench_train_cmd(argv: list[str], prog: str) -> int:
     args = tyro.cli(BenchTrainArgs, args=argv, prog=prog)
     from cassie_dash.learn.bench import bench_train

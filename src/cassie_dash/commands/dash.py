@@ -88,7 +88,7 @@ def best_speed(policy_dir: str, max_error: float = 0.2) -> float:
     return float(max(held))
 
 
-@command("dash")
+@command("dash", "the 100 m dash; --study-stop / --study-speed compare stops and speeds")
 def dash_cmd(argv: list[str], prog: str) -> int:
     return guarded(lambda: _dash(parse(DashArgs, argv, prog)))
 

@@ -79,7 +79,7 @@ def _checked_speeds(args: EvalRunArgs) -> list[float]:
     return speeds
 
 
-@command("eval run")
+@command("eval run", "evaluate a running policy per commanded speed")
 def eval_run_cmd(argv: list[str], prog: str) -> int:
     args = tyro.cli(EvalRunArgs, args=argv, prog=prog)
     from cassie_dash.analysis.evaluate import as_dicts, evaluate_run
@@ -142,7 +142,7 @@ class EvalStandArgs:
     """Print one JSON object as the last line."""
 
 
-@command("eval stand")
+@command("eval stand", "evaluate a standing policy from its pose library")
 def eval_stand_cmd(argv: list[str], prog: str) -> int:
     args = tyro.cli(EvalStandArgs, args=argv, prog=prog)
     try:

@@ -45,7 +45,7 @@ class PhasesArgs:
     """Print the phases as one JSON object as the last line."""
 
 
-@command("phases")
+@command("phases", "measure a running policy's start and foot-apex phases")
 def phases_cmd(argv: list[str], prog: str) -> int:
     return guarded(lambda: _phases(parse(PhasesArgs, argv, prog)))
 
@@ -132,7 +132,7 @@ class PosesArgs:
     """Print {"path", "poses", "bytes"} as the last line."""
 
 
-@command("poses")
+@command("poses", "record a running policy's stop states for the standing task")
 def poses_cmd(argv: list[str], prog: str) -> int:
     return guarded(lambda: _poses(parse(PosesArgs, argv, prog)))
 

@@ -41,7 +41,7 @@ class ShipArgs(ShipBase):
     """Speeds of the stored evaluation [m/s]."""
 
 
-@command("ship run")
+@command("ship run", "export a running checkpoint to policies/run with its evaluation")
 def ship_run_cmd(argv: list[str], prog: str) -> int:
     return _ship(tyro.cli(ShipArgs, args=argv, prog=prog))
 
@@ -63,7 +63,7 @@ class ShipStandArgs(ShipBase):
     random starts only)."""
 
 
-@command("ship stand")
+@command("ship stand", "export a standing checkpoint to policies/stand with its evaluation")
 def ship_stand_cmd(argv: list[str], prog: str) -> int:
     return _ship(tyro.cli(ShipStandArgs, args=argv, prog=prog))
 

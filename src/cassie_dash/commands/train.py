@@ -387,13 +387,13 @@ def _parse(cls: type[A], name: str, argv: list[str], prog: str) -> A | None:
     return args
 
 
-@command("train run")
+@command("train run", "train the running policy (PPO + LSTM, mirror loss; resumable)")
 def train_run_cmd(argv: list[str], prog: str) -> int:
     args = _parse(TrainRunArgs, "run", argv, prog)
     return 2 if args is None else _train("run", args)
 
 
-@command("train stand")
+@command("train stand", "train the standing policy (resumable)")
 def train_stand_cmd(argv: list[str], prog: str) -> int:
     args = _parse(TrainStandArgs, "stand", argv, prog)
     return 2 if args is None else _train("stand", args)
