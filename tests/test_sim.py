@@ -73,17 +73,25 @@ def test_partial_reset_leaves_others(sim: CpuSim) -> None:
     assert float(sim._time[2]) == 0.0
 
 
-def test_diverging_world_is_flagged_and_isolated() -> None:
+@pytest.mark.parametrize("dof", [0, 2])
+def test_diverging_world_is_flagged_and_isolated(dof: int) -> None:
+    """MuJoCo resets a blown-up world to an upright, finite pose and steps on: it is flagged
+    all the same, at DOF 0 (its warning's `lastinfo` is 0) as at any other, and again when it
+    blows up a second time before the caller resets it (MuJoCo's reset clears the counters)."""
     sim = CpuSim(3, 2)
     _start(sim)
     ref = CpuSim(3, 2)
     _start(ref)
-    sim._qvel[1, 2] = np.nan  # poison world 1
+    sim._qvel[1, dof] = np.nan  # poison world 1
     st = sim.step(20)
     st_ref = ref.step(20)
     assert st.diverged.tolist() == [False, True, False]
+    assert torch.isfinite(st.qpos).all()  # what MuJoCo's reset leaves: only the flag tells
     for w in (0, 2):
         assert torch.equal(st.qpos[w], st_ref.qpos[w])
+    assert not sim.step(20).diverged.any()
+    sim._qvel[1, dof] = np.nan  # again, no caller reset in between
+    assert sim.step(20).diverged.tolist() == [False, True, False]
     # the flagged world is reset by the caller and runs again
     q = torch.tensor(NOMINAL_QPOS)[None]
     sim.reset(torch.tensor([1]), q, torch.zeros(1, 32), torch.tensor(NEUTRAL)[None])

@@ -4,9 +4,13 @@ One `step(substeps)` is one C call for all worlds and all substeps (the PD lives
 actuators), so no Python runs per substep or per world. State fields are zero-copy numpy views
 of the batch's rows; reads convert them to float32 torch tensors in one copy each.
 
-Divergence: MuJoCo resets a world whose state blows up and raises its warning counters; a world
-whose counters rose, whose step raised, or whose state is non-finite is flagged `diverged` in the
-returned `SimState`. The caller resets it; the other worlds are unaffected.
+Divergence: MuJoCo resets a world whose state blows up to the model's default pose, upright and
+finite, and goes on stepping it; only its warning counters (``warning[:, i, 1]``; column 0 is the
+offending DOF) and its clock, set back to 0, tell. A world whose counters rose, whose clock ran
+short of the substeps it was stepped (a reset after a divergence the counters no longer show:
+MuJoCo's reset clears them before counting the new one), whose step raised, or whose state is
+non-finite is flagged `diverged` in the returned `SimState`. The caller resets it; the other
+worlds are unaffected.
 """
 
 from __future__ import annotations
@@ -66,7 +70,7 @@ class CpuSim:
         self._kp0, self._kd0 = pd_gains(m)
         self._history_basis = _history_basis(m) if m.nhistory > 0 else None
         self._history = self.batch.bind("history") if m.nhistory > 0 else None
-        self._warn_total = self.batch.warning[:, :, 0].sum(axis=1).copy()
+        self._warn_total = self._warnings().copy()
         self._failed = np.zeros(num_worlds, dtype=bool)
 
     # --- state -----------------------------------------------------------------------------
@@ -84,7 +88,7 @@ class CpuSim:
             t0, basis = self._history_basis
             self._history[idx] = t0[None] + self._ctrl[idx] @ basis
         self.batch.forward(idx)
-        self._warn_total[idx] = self.batch.warning[idx, :, 0].sum(axis=1)
+        self._warn_total[idx] = self._warnings()[idx]
         self._failed[idx] = False
 
     def set_targets(self, targets: torch.Tensor) -> None:
@@ -92,11 +96,17 @@ class CpuSim:
 
     def step(self, substeps: int) -> SimState:
         self._failed[:] = False
+        due = self._time + (substeps - 0.5) * self.physics_dt  # the clock, less half a substep
         try:
             self.batch.step(nstep=substeps, stage=mujoco.mjtStage.mjSTAGE_VEL)
         except mujoco.batch.SimulationError as err:  # the other worlds ran to completion
             self._failed[np.asarray(err.ids)] = True
+        self._failed |= self._time < due  # MuJoCo reset the world on the way
         return self.read()
+
+    def _warnings(self) -> np.ndarray:
+        """(N,) MuJoCo warnings counted per world (all kinds)."""
+        return self.batch.warning[:, :, 1].sum(axis=1)
 
     def push(self, ids: torch.Tensor, dv: torch.Tensor) -> None:
         idx = _np_ids(ids)
@@ -104,7 +114,7 @@ class CpuSim:
             self._qvel[idx, 0:3] += dv.detach().cpu().double().numpy()
 
     def read(self) -> SimState:
-        warn = self.batch.warning[:, :, 0].sum(axis=1)
+        warn = self._warnings()
         rose = warn != self._warn_total
         self._warn_total[:] = warn
         qpos = torch.from_numpy(self._qpos.astype(np.float32))
