@@ -198,7 +198,12 @@ def test_train_checkpoint_resume(tmp_path: Path) -> None:
 
     ckpt = load_checkpoint(latest)
     assert torch.equal(ckpt["rng"]["torch"], torch.get_rng_state())
-    resumed = Runner(ReachEnv(), ppo, train_cfg(tmp_path, 4 * per_it, resume=str(latest)))
+    assert torch.equal(ckpt["env_rng"], runner.env.gen.get_state())
+    fresh = ReachEnv()
+    assert not torch.equal(fresh.gen.get_state(), ckpt["env_rng"])
+    resumed = Runner(fresh, ppo, train_cfg(tmp_path, 4 * per_it, resume=str(latest)))
+    # the env's stream goes on where the run was, not from the seed's first draws again
+    assert torch.equal(fresh.gen.get_state(), ckpt["env_rng"])
     assert resumed.iteration == 3 and resumed.samples == 3 * per_it
     assert resumed.wall_s == pytest.approx(summary["wall_s"])
     for key, value in ckpt["actor_state_dict"].items():

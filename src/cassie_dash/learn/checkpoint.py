@@ -57,12 +57,12 @@ def rng_state() -> dict[str, Any]:
 
 def set_rng_state(state: dict[str, Any]) -> None:
     """Restore what ``rng_state`` captured."""
-    torch.set_rng_state(state["torch"])
+    torch.set_rng_state(state["torch"].cpu())  # a ByteTensor on the CPU, wherever it was loaded
     n = state["numpy"]
     np.random.set_state(  # noqa: NPY002 (the legacy global RNG is what others use)
         (
             n["name"],
-            n["keys"].numpy().astype(np.uint32),
+            n["keys"].cpu().numpy().astype(np.uint32),
             n["pos"],
             n["has_gauss"],
             n["cached_gaussian"],
@@ -70,7 +70,7 @@ def set_rng_state(state: dict[str, Any]) -> None:
     )
     random.setstate(_to_tuples(state["python"]))
     if "cuda" in state and torch.cuda.is_available():
-        torch.cuda.set_rng_state_all(state["cuda"])
+        torch.cuda.set_rng_state_all([s.cpu() for s in state["cuda"]])
 
 
 def _to_lists(x: Any) -> Any:

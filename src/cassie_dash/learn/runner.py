@@ -4,7 +4,10 @@ Adds what ``OnPolicyRunner`` lacks for long CPU runs: a sample budget with a ric
 ``metrics.csv`` + TensorBoard, atomic pickle-free checkpoints (``latest.pt``), exact resume
 (iterations, samples, wall-clock, RNG states, metrics appended) and SIGINT/SIGTERM handling.
 
-The env is not checkpointed: a resumed run starts from fresh env state and zero LSTM states.
+The env's worlds are not checkpointed: a resumed run starts from fresh env state and zero LSTM
+states. Its random stream is (an env whose ``gen`` is a ``torch.Generator``: commands, resets,
+noise, randomization), so a resume draws on where the run was, not the seed's first draws
+again; and its progress (``task_state()``: the speed curriculum).
 """
 
 from __future__ import annotations
@@ -303,6 +306,7 @@ class Runner:
             **self.alg.save(),  # actor/critic (incl. obs normalizers) + optimizer state dicts
             "learning_rate": float(self.alg.learning_rate),
             "rng": rng_state(),
+            **({"env_rng": gen.get_state()} if (gen := self._env_gen()) is not None else {}),
             "episode_stats": self.stats.state_dict(),
             # task progress that must survive a resume (e.g. the speed curriculum), if any
             "env_state_json": json.dumps(getattr(self.env, "task_state", dict)()),
@@ -315,6 +319,11 @@ class Runner:
             "saved_utc": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         }
 
+    def _env_gen(self) -> torch.Generator | None:
+        """The env's random stream, if it keeps one where the runner can checkpoint it."""
+        gen = getattr(self.env, "gen", None)
+        return gen if isinstance(gen, torch.Generator) else None
+
     def save(self, path: str | Path | None = None) -> Path:
         """Atomically write a checkpoint (default ``out_dir/model_<it>.pt``); update latest.pt."""
         path = Path(path) if path is not None else self.out_dir / checkpoint_name(self.iteration)
@@ -325,7 +334,9 @@ class Runner:
 
     def resume(self, path: str | Path) -> None:
         """Restore models, optimizer, counters, episode windows and RNG states from ``path``."""
-        data = load_checkpoint(path, map_location=self.device)
+        # onto the CPU whatever the learner's device: the RNG states must be CPU tensors, and
+        # load_state_dict moves weights and optimizer state to the parameters' device
+        data = load_checkpoint(path)
         alg = self.alg
         try:
             alg.get_policy().load_state_dict(data["actor_state_dict"])
@@ -348,6 +359,9 @@ class Runner:
             self.env.load_task_state(json.loads(data["env_state_json"]))
         if data.get("rng") is not None:
             set_rng_state(data["rng"])
+        gen = self._env_gen()
+        if gen is not None and data.get("env_rng") is not None:  # older checkpoints: the seed's
+            gen.set_state(data["env_rng"])
         self.last_checkpoint, self._saved_iteration = Path(path), self.iteration
         self._resumed = True
 
