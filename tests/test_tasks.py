@@ -60,6 +60,13 @@ def test_bad_config_values() -> None:
         RunTaskConfig(num_envs=0)
     with pytest.raises(ValueError, match="curriculum_settle_s=-1"):
         RunTaskConfig(curriculum_settle_s=-1.0)
+    for name, bad in (
+        ("curriculum_start", -1.0),
+        ("curriculum_step", 0.0),
+        ("curriculum_error", -0.1),
+    ):
+        with pytest.raises(ValueError, match=rf"{name}={bad}: allowed range \["):
+            RunTaskConfig(**{name: bad})
     with pytest.raises(ValueError, match="unknown reward term"):
         RunTask(RunTaskConfig(num_envs=1, nthread=1, weights={"speed": TermWeight(1.0, 1.0)}))
 
@@ -136,6 +143,15 @@ def test_frontier_sampling_fills_the_top_band() -> None:
     assert 0.6 < top_share(0.5) < 0.85  # 0.5 + 0.5 * 0.5
 
 
+def test_a_curriculum_below_the_speed_range_starts_at_its_bottom() -> None:
+    """speed_range (2, 5) under the default curriculum start 1.5: commands stay in the range."""
+    env = RunTask(RunTaskConfig(num_envs=64, nthread=1, speed_range=(2.0, 5.0), zero_speed_prob=0))
+    assert env.speed_max == 2.0
+    assert bool(((env.speed_cmd >= 2.0) & (env.speed_cmd <= 2.0 + 1e-6)).all())
+    env.load_task_state({"speed_max": 1.5, "curriculum_score": 0.5})  # an older level
+    assert env.speed_max == 2.0
+
+
 def test_settled_speed_error_skips_the_first_seconds_of_each_command() -> None:
     cfg = RunTaskConfig(num_envs=4, nthread=1, curriculum=False, resample_prob=0.0)
     env = RunTask(cfg)
@@ -147,8 +163,15 @@ def test_settled_speed_error_skips_the_first_seconds_of_each_command() -> None:
         env.step(zero)
     torch.testing.assert_close(env.ep_settled_steps, torch.full((4,), 6.0))
     assert (env.ep_settled_err <= env.ep_speed_err).all()
-    env._sample(torch.arange(4))  # a new command restarts the settling clock
-    assert (env.cmd_age == 0).all()
+    env._sample(torch.arange(2))  # a new command restarts the settling clock and its error:
+    assert env.cmd_age.tolist()[:2] == [0, 0] and (env.cmd_age[2:] > 0).all()
+    assert env.ep_settled_steps.tolist() == [0.0, 0.0, 6.0, 6.0]  # the episode's end judges
+    assert env.ep_settled_err[:2].eq(0).all() and env.ep_settled_err[2:].gt(0).all()  # it alone
+    # pinned commands (evaluation) restart the clock at every reset too
+    env.set_commands(torch.full((4,), 1.0), env.ratio.clone(), env.freq.clone())
+    env.step(zero)
+    env._reset(torch.tensor([3]))
+    assert env.cmd_age.tolist()[3] == 0 and env.ep_settled_steps[3] == 0
 
 
 def test_ramped_commands_move_linearly_to_their_target() -> None:

@@ -43,8 +43,8 @@ class RunTask(CassieEnv):
 
     def __init__(self, cfg: RunTaskConfig, sim=None, schedule: GaitSchedule | None = None):
         self.schedule = schedule or HandTuned()
-        self.speed_max = cfg.curriculum_start if cfg.curriculum else cfg.speed_range[1]
-        self.speed_max = min(self.speed_max, cfg.speed_range[1])
+        lo, hi = cfg.speed_range  # a curriculum starting below the range starts at its bottom
+        self.speed_max = min(max(cfg.curriculum_start, lo), hi) if cfg.curriculum else hi
         self.fixed_commands: tuple[torch.Tensor, ...] | None = None
         super().__init__(cfg, sim)
 
@@ -86,7 +86,8 @@ class RunTask(CassieEnv):
         self.ep_speed_err = torch.zeros(n, device=dev)
         self.ep_speed = torch.zeros(n, device=dev)
         self.cmd_age = torch.zeros(n, dtype=torch.long, device=dev)  # steps since the command
-        self.ep_settled_err = torch.zeros(n, device=dev)  # error summed over settled steps
+        # the current command's error summed over its settled steps: what promotion judges
+        self.ep_settled_err = torch.zeros(n, device=dev)
         self.ep_settled_steps = torch.zeros(n, device=dev)
         self.foot_ref = nominal_foot_quat(self.sim.model).to(dev)
         self.curriculum_score = 0.0
@@ -104,6 +105,10 @@ class RunTask(CassieEnv):
         self.fixed_commands = None
 
     def _sample(self, ids: torch.Tensor) -> None:
+        # a new command starts its settling clock and its own settled error (an episode's end
+        # judges the command it ended on, not the slower ones before it)
+        self.cmd_age[ids] = 0
+        self.ep_settled_err[ids], self.ep_settled_steps[ids] = 0.0, 0.0
         if self.fixed_commands is not None:
             s, r, f = self.fixed_commands
             self.speed_cmd[ids], self.ratio[ids], self.freq[ids] = s[ids], r[ids], f[ids]
@@ -111,7 +116,6 @@ class RunTask(CassieEnv):
             return
         c = self.cfg
         n = int(ids.numel())
-        self.cmd_age[ids] = 0
         lo = c.speed_range[0]
         speed = lo + (self.speed_max - lo) * self._rand(n)
         band_lo = max(lo, self.speed_max - c.curriculum_band)
@@ -165,8 +169,6 @@ class RunTask(CassieEnv):
         self.phase[ids] = self._rand(int(ids.numel()))
         self.ep_speed_err[ids] = 0.0
         self.ep_speed[ids] = 0.0
-        self.ep_settled_err[ids] = 0.0
-        self.ep_settled_steps[ids] = 0.0
         self._update_swing()
 
     def _update_swing(self) -> None:
@@ -234,7 +236,9 @@ class RunTask(CassieEnv):
     def load_task_state(self, state: dict) -> None:
         """Restore `task_state()` after a resume."""
         saved = float(state.get("speed_max", self.speed_max))
-        floor = min(self.cfg.curriculum_start, self.cfg.speed_range[1])
+        floor = min(
+            max(self.cfg.curriculum_start, self.cfg.speed_range[0]), self.cfg.speed_range[1]
+        )
         top = self.cfg.speed_range[1]  # a narrower range on the resume wins over the saved level
         self.speed_max = min(max(saved, floor), top) if self.cfg.curriculum else self.speed_max
         self.curriculum_score = float(state.get("curriculum_score", 0.0)) if saved >= floor else 0.0

@@ -58,7 +58,8 @@ class RunTaskConfig(EnvConfig):
     curriculum: bool = True
     """Grow the top of the speed range as tracking improves (starts at `curriculum_start`)."""
     curriculum_start: float = 1.5
-    """Initial top command speed under the curriculum [m/s]; on a resume the checkpoint's
+    """Initial top command speed under the curriculum [m/s] (the bottom of `speed_range` where
+    that is higher); on a resume the checkpoint's
     level is kept unless this is higher (`--task.curriculum-start 5` opens the whole range to
     a resumed run whose promotions have stalled)."""
     curriculum_step: float = 0.25
@@ -154,5 +155,13 @@ class RunTaskConfig(EnvConfig):
                 f"RunTaskConfig.stop_freq={self.stop_freq}: need {FREQ_RANGE[0]}<=lo<=hi<="
                 f"{FREQ_RANGE[1]} Hz"
             )
+        for name, (low, high) in {
+            "curriculum_start": (0.0, 10.0),
+            "curriculum_step": (1e-3, 5.0),
+            "curriculum_error": (1e-3, 10.0),
+        }.items():
+            v = getattr(self, name)
+            if not low <= v <= high:
+                raise ValueError(f"RunTaskConfig.{name}={v}: allowed range [{low:g}, {high:g}]")
         if self.kappa <= 0:
             raise ValueError(f"RunTaskConfig.kappa={self.kappa}: must be > 0")
