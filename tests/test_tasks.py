@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import pytest
@@ -143,6 +144,16 @@ def test_frontier_sampling_fills_the_top_band() -> None:
     assert 0.6 < top_share(0.5) < 0.85  # 0.5 + 0.5 * 0.5
 
 
+def test_pinned_commands_must_be_one_finite_value_per_world() -> None:
+    env = RunTask(RunTaskConfig(num_envs=4, nthread=1))
+    ok = torch.ones(4)
+    with pytest.raises(ValueError, match=r"speed has shape \(1,\).*want \(4,\)"):
+        env.set_commands(torch.ones(1), ok, ok)
+    with pytest.raises(ValueError, match="freq .*finite: False"):
+        env.set_commands(ok, ok * 0.5, torch.tensor([1.0, float("nan"), 1.0, 1.0]))
+    assert env.fixed_commands is None  # nothing pinned by a refused call
+
+
 def test_a_curriculum_below_the_speed_range_starts_at_its_bottom() -> None:
     """speed_range (2, 5) under the default curriculum start 1.5: commands stay in the range."""
     env = RunTask(RunTaskConfig(num_envs=64, nthread=1, speed_range=(2.0, 5.0), zero_speed_prob=0))
@@ -230,6 +241,9 @@ def test_manager_bounds_and_nan_guard() -> None:
     assert torch.isfinite(r).all() and ((r >= 0) & (r <= 1)).all()
     assert float(r[0]) == pytest.approx(1.0) and float(r[2]) == pytest.approx(0.75)
     assert m.nonfinite_count == 1 and "/reward/a" in log
+    for bad in (TermWeight(float("nan"), 1.0), TermWeight(1.0, math.inf), TermWeight(-1.0, 1.0)):
+        with pytest.raises(ValueError, match="reward term 'a': weight and scale must be finite"):
+            RewardManager(terms, {"a": bad, "b": TermWeight(3.0, 1.0)})
 
 
 def test_random_actions_with_randomization_no_nan() -> None:

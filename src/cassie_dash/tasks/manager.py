@@ -7,6 +7,7 @@ must stay 0 (the tests check it), and NaN never reaches the learner.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -35,8 +36,10 @@ class RewardManager:
         if unknown:
             raise ValueError(f"unknown reward term(s) {unknown}; known terms: {sorted(terms)}")
         for name, tw in weights.items():
-            if tw.weight < 0 or tw.scale < 0:
-                raise ValueError(f"reward term {name!r}: weight and scale must be >= 0, got {tw}")
+            if not (0 <= tw.weight < math.inf and 0 <= tw.scale < math.inf):  # NaN fails too
+                raise ValueError(
+                    f"reward term {name!r}: weight and scale must be finite and >= 0, got {tw}"
+                )
         active = {k: v for k, v in weights.items() if v.weight > 0}
         total = sum(v.weight for v in active.values())
         if total <= 0:

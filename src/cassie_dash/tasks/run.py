@@ -94,6 +94,12 @@ class RunTask(CassieEnv):
 
     def set_commands(self, speed: torch.Tensor, ratio: torch.Tensor, freq: torch.Tensor) -> None:
         """Pin every world's commands (evaluation, search, dash); disables resampling."""
+        for name, v in (("speed", speed), ("ratio", ratio), ("freq", freq)):
+            if tuple(v.shape) != (self.num_envs,) or not bool(torch.isfinite(v).all()):
+                raise ValueError(
+                    f"set_commands: {name} has shape {tuple(v.shape)} (finite: "
+                    f"{bool(torch.isfinite(v).all())}); want ({self.num_envs},), finite"
+                )
         self.fixed_commands = (speed.clone(), ratio.clone(), freq.clone())
         self.speed_cmd[:], self.ratio[:], self.freq[:] = self.fixed_commands
         self._update_swing()

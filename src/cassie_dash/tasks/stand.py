@@ -155,7 +155,9 @@ class StandTask(CassieEnv):
             use = self._rand(n) < self.cfg.library_prob
             k = (self._rand(n) * self.library["qpos"].shape[0]).long()
             lib_q = self.library["qpos"][k].clone()
-            lib_q[:, 0:2] = 0.0  # start at the origin; the heading frame follows yaw
+            # at the origin, yaw kept: the heading stays +x (the race's direction), which the
+            # standing policy learns to turn back to from a stop state's yaw
+            lib_q[:, 0:2] = 0.0
             qpos = torch.where(use[:, None], lib_q, qpos)
             qvel = torch.where(use[:, None], self.library["qvel"][k], qvel)
         return qpos, qvel
