@@ -142,9 +142,12 @@ def test_window_costs_by_hand() -> None:
     ms = (2.0 / NOLOAD_SPEED_JOINT[0] + 2.0 / NOLOAD_SPEED_JOINT[1]) / 10
     np.testing.assert_allclose(c["motor_speed"], ms, 1e-6)
     # the evaluation's cost of transport over the same steps: undefined under 0.5 m covered
-    cot = cost_of_transport(tr, 4).numpy()  # world 0 covers 0.3 m, world 1 0.6 m
+    # (the last step: world 0 covers 0.3 m in it, world 1 0.6 m)
+    cot = cost_of_transport(tr, 5).numpy()
     assert np.isnan(cot[0])
-    np.testing.assert_allclose(cot[1], work / (TOTAL_MASS * 9.81 * 0.6), 1e-5)
+    np.testing.assert_allclose(cot[1], work / 2 / (TOTAL_MASS * 9.81 * 0.6), 1e-5)
+    cot = cost_of_transport(tr, 4).numpy()  # two steps: 0.6 and 0.9 m
+    np.testing.assert_allclose(cot, work / (TOTAL_MASS * 9.81 * np.array([0.6, 0.9])), 1e-5)
 
 
 def _read(path) -> list[dict[str, str]]:

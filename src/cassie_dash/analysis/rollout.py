@@ -142,6 +142,7 @@ def cost_of_transport(tr: Trace, start: int) -> torch.Tensor:
     Power is sampled once per policy step (the last physics substep's torque and speed)."""
     power = (tr.torque * tr.motor_vel).clamp(min=0.0).sum(-1)[start:]  # (T', N)
     work = power.sum(0) * tr.dt
-    dist = tr.base_pos[-1, :, 0] - tr.base_pos[start, :, 0]
+    # base_pos[t] is recorded after step t: steps [start, T) go from base_pos[start - 1]
+    dist = tr.base_pos[-1, :, 0] - tr.base_pos[max(start - 1, 0), :, 0]
     cot = work / (TOTAL_MASS * 9.81 * dist.clamp(min=COT_MIN_DISTANCE))
     return torch.where(dist >= COT_MIN_DISTANCE, cot, torch.nan)
