@@ -192,6 +192,17 @@ def test_bad_input_exits_2(policies, tmp_path, capsys) -> None:
     assert "--video with --study-stop" in capsys.readouterr().err
     assert main([*argv, "--study-speed", "4", "--best-speed"]) == 2
     assert "--best-speed with --study-speed" in capsys.readouterr().err
+    # flags a study would drop, and trial counts past one batch, named as given
+    for flags, message in (
+        (["--study-speed", "4", "4"], "--study-speed 4 4: a speed given twice"),
+        (["--study-speed", "4", "5", "--speed", "3"], "--speed 3 with --study-speed"),
+        (["--study-stop", "--stop", "immediate"], "--stop immediate with --study-stop"),
+        (["--study-stop", "--trials", "5000"], "trials=5000: allowed range [1, 3333] per strategy"),
+        (["--study-speed", "3", "4", "--trials", "6000"], "[1, 5000] per speed"),
+        (["--trials", "10001"], "trials=10001: allowed range [1, 10000] (one batch"),
+    ):
+        assert main([*argv, *flags]) == 2, flags
+        assert message in capsys.readouterr().err, flags
 
 
 def test_pose_library_roundtrip(tmp_path) -> None:

@@ -18,7 +18,7 @@ import tyro
 
 from cassie_dash.cli import _table, command, emit_json
 from cassie_dash.commands.common import check_threads, guarded, parse
-from cassie_dash.dash.controller import EVENTS, DashConfig
+from cassie_dash.dash.controller import EVENTS, STOP_STRATEGIES, DashConfig
 from cassie_dash.io import check_out
 
 
@@ -95,6 +95,7 @@ def dash_cmd(argv: list[str], prog: str) -> int:
 
 def _dash(args: DashArgs) -> int:
     from cassie_dash.dash import trials as T
+    from cassie_dash.dash.trials import MAX_WORLDS
     from cassie_dash.gait.schedule import resolve
     from cassie_dash.learn.interface import warn_other_policy
 
@@ -119,10 +120,16 @@ def _dash(args: DashArgs) -> int:
         raise ValueError("--study-speed: give at least one speed command, e.g. --study-speed 4 5")
     for v in args.study_speed or ():
         replace(cfg, speed=v)  # a bad speed fails before any simulation
+    _refuse_unused(args, cfg)
     default_n = 25 if args.study_stop else 10 if args.study_speed else 1
     n = args.trials if args.trials is not None else default_n
-    if not 1 <= n <= 10_000:
-        raise ValueError(f"trials={n}: allowed range [1, 10000]")
+    groups = len(STOP_STRATEGIES) if args.study_stop else len(args.study_speed or (1,))
+    if not 1 <= n <= MAX_WORLDS // groups:
+        each = " per strategy" if args.study_stop else " per speed" if args.study_speed else ""
+        raise ValueError(
+            f"trials={n}: allowed range [1, {MAX_WORLDS // groups}]{each} (one batch of at "
+            f"most {MAX_WORLDS} worlds)"
+        )
     if args.video:
         _check_video()
     run_p, stand_p = T.load_policies(args.run_policy, args.stand_policy)
@@ -159,6 +166,18 @@ def _dash(args: DashArgs) -> int:
     if args.json:
         emit_json(summary)
     return 0
+
+
+def _refuse_unused(args: DashArgs, cfg: DashConfig) -> None:
+    """A flag the study would drop without a word is an error instead."""
+    speeds = args.study_speed or ()
+    if len(set(speeds)) != len(speeds):
+        given = " ".join(f"{v:g}" for v in speeds)
+        raise ValueError(f"--study-speed {given}: a speed given twice; give each once")
+    if speeds and cfg.speed != DashConfig().speed:
+        raise ValueError(f"--speed {cfg.speed:g} with --study-speed: the study sets its speeds")
+    if args.study_stop and cfg.stop != DashConfig().stop:
+        raise ValueError(f"--stop {cfg.stop} with --study-stop: the study runs every strategy")
 
 
 def _study(

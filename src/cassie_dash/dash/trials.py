@@ -33,6 +33,10 @@ from cassie_dash.learn.interface import measured_on_other
 RUN_OBS_DIM, STAND_OBS_DIM = 40, 35
 
 
+MAX_WORLDS = 10_000
+"""Most worlds (trials) in one batch of dashes."""
+
+
 def make_dash_env(
     n: int,
     dr: bool = False,
@@ -148,8 +152,8 @@ def run_trials(
     """Run `trials` dashes as batched worlds; returns the outcome and the env (for rendering).
     `strategies` / `speeds`: per-world stop strategy / target speed (default: the config's);
     `env_overrides`: RunTaskConfig fields for `make_dash_env` (e.g. the sensor noise off)."""
-    if not 1 <= trials <= 10_000:
-        raise ValueError(f"trials={trials}: allowed range [1, 10000]")
+    if not 1 <= trials <= MAX_WORLDS:
+        raise ValueError(f"trials={trials}: allowed range [1, {MAX_WORLDS}]")
     cfg = cfg or DashConfig()
     policies = {"running policy": run_policy, "standing policy": stand_policy}
     overrides = env_overrides or {}
