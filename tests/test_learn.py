@@ -169,6 +169,8 @@ def test_rsl_rl_config_mapping() -> None:
         ({"num_learning_epochs": 0}, r"num_learning_epochs=0: allowed range \[1, 1000\]"),
         ({"optimizer": "foo"}, "optimizer='foo'"),
         ({"mirror_coef": -1.0}, "mirror_coef=-1.0"),
+        ({"critic_rnn_num_layers": 0}, r"critic_rnn_num_layers=0: allowed range \[1, 2\]"),
+        ({"actor_hidden_dims": (128, 0)}, r"actor_hidden_dims=\(128, 0\): each layer in \[1"),
     ],
 )
 def test_ppo_config_rejects_bad_values(kw: dict, msg: str) -> None:

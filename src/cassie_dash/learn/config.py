@@ -132,9 +132,14 @@ class PPOConfig:
             "actor_rnn_hidden_dim": (self.actor_rnn_hidden_dim, 1, 4096),  # the actor is an LSTM
             "actor_rnn_num_layers": (self.actor_rnn_num_layers, 1, 2),
             "critic_rnn_hidden_dim": (self.critic_rnn_hidden_dim, 0, 4096),
+            "critic_rnn_num_layers": (self.critic_rnn_num_layers, 1, 2),
         }
         positive = ("learning_rate", "desired_kl", "gamma", "clip_param", "init_std")
         check_ranges("PPOConfig", checks, open_low=(*positive, "max_grad_norm"))
+        for name in ("actor_hidden_dims", "critic_hidden_dims"):
+            dims = getattr(self, name)
+            if not all(1 <= d <= 4096 for d in dims):
+                raise ValueError(f"PPOConfig.{name}={tuple(dims)}: each layer in [1, 4096]")
         lo, hi = self.std_range
         if not 0.0 < lo <= hi:
             raise ValueError(f"PPOConfig.std_range=({lo}, {hi}): need 0 < min <= max")
