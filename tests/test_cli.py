@@ -207,7 +207,7 @@ def test_eval_stand_json(tmp_path, capsys) -> None:
     argv = ["eval", "stand", "--policy", str(pol), "--library", str(lib), "--phases", str(phases)]
     assert main([*argv, "--trials", "2", "--nominal-seconds", "1", "--json"]) == 0
     res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert res["trials"] == 2
+    assert res["trials"] == 2 and 0.0 < res["nominal_held_s"] <= 1.0
     assert 0.0 <= res["success_apex"] <= 1.0 and 0.0 <= res["success_random"] <= 1.0
     # a mistyped phases file is an error, not random starts reported as apex starts
     short = [*argv[:-1], str(tmp_path / "typo.json"), "--trials", "1", "--nominal-seconds", "1"]

@@ -283,6 +283,7 @@ def test_export_policy_folder(tmp_path: Path) -> None:
     out = export_policy(ckpt, tmp_path / "pol", LAYOUT, {"note": "toy"})
     assert (out / "policy.pt").stat().st_size < 2 * 1024 * 1024
     assert (out / "policy.onnx").is_file()
+    assert sorted(p.name for p in out.iterdir()) == ["meta.json", "policy.onnx", "policy.pt"]
     meta = json.loads((out / "meta.json").read_text())
     assert meta["obs_layout"] == [{"name": "err", "dim": 2}, {"name": "vel", "dim": 2}]
     assert meta["action_dim"] == 2 and meta["samples"] == runner.samples and meta["note"] == "toy"

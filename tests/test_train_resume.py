@@ -99,7 +99,8 @@ def test_a_resume_at_its_budget_says_so(trained, tmp_path, capsys) -> None:
     capsys.readouterr()
     out = tmp_path / "done"
     assert main(["train", "run", *TINY, "--out", str(out), "--resume", str(trained)]) == 0
-    assert f"its {ITERATION} samples reach the budget of {ITERATION}" in capsys.readouterr().out
+    said = capsys.readouterr().out
+    assert f"its {ITERATION} samples reach the budget of {ITERATION}: nothing to train" in said
     assert not list(out.glob("model_*.pt"))  # no iteration ran, nothing new saved
 
 

@@ -58,8 +58,9 @@ def run_stand_trials(
     seed: int = 0,
 ) -> dict[str, torch.Tensor]:
     """Run one world per start state; return per-world `fell`, `held` (from some time
-    `reached_at` <= reach_s on, static for > 95 % of `hold_s`, and no fall) and `reached_at`
-    (the earliest such time [s], inf if none)."""
+    `reached_at` <= reach_s on, static for > 95 % of `hold_s`, and no fall), `reached_at`
+    (the earliest such time [s], inf if none) and `up_s` (time before a fall, all of
+    `seconds` without one [s])."""
     n = int(qpos.shape[0])
     env = StandTask(_cfg(n, dr, seed, policy))
     check_interface(policy, env.cfg)
@@ -74,11 +75,13 @@ def run_stand_trials(
     steps = round(seconds / env.policy_dt)
     alive = torch.ones(n, dtype=torch.bool)
     static = torch.zeros(steps, n, dtype=torch.bool)
+    up_steps = torch.zeros(n)
     for t in range(steps):
         with torch.no_grad():
             obs, _, _, extras = env.step(policy.act(obs))
             obs = obs["policy"]
         alive &= ~extras["terminated"]
+        up_steps += alive.float()
         st = env._state
         planted = (st.foot_force[..., 2] > crit.min_force).all(-1)
         still = st.base_vel_h.norm(dim=-1) < crit.max_speed
@@ -91,6 +94,7 @@ def run_stand_trials(
         "fell": ~alive,
         "reached_at": torch.where(held, first_ok.float() * dt, torch.full((n,), float("inf"))),
         "held": held & alive,
+        "up_s": up_steps * dt,
     }
 
 

@@ -133,7 +133,8 @@ class EvalStandArgs:
     trials: int = 50
     """Trials per start kind."""
     nominal_seconds: float = 30.0
-    """How long the static nominal pose must be held [s]."""
+    """How long the nominal pose is held from standing still [s]; `nominal_held_s` is the time
+    up to a fall (all of it without one)."""
     dr: bool = False
     """Dynamics randomization and sensor noise on."""
     seed: int = 0
@@ -222,6 +223,6 @@ def stand_eval(args: EvalStandArgs) -> dict:
         "success_random": rate(res["held"][n:]),
         "fell_apex": rate(res["fell"][:n]),
         "fell_random": rate(res["fell"][n:]),
-        "nominal_held_s": args.nominal_seconds if not bool(nom["fell"][0]) else 0.0,
+        "nominal_held_s": round(float(nom["up_s"][0]), 3),  # up to a fall, if any
         "apex_phases": apex,
     }

@@ -382,7 +382,10 @@ def _parse(cls: type[A], name: str, argv: list[str], prog: str) -> A | None:
     if changed:
         lines += ["changed by flags:", *(f"  {c}" for c in changed)]
     if args.samples <= done:
-        notes.append(f"its {done} samples reach the budget of {args.samples}: --samples goes on")
+        notes.append(
+            f"its {done} samples reach the budget of {args.samples}: nothing to train; a larger "
+            "--samples goes on"
+        )
     print("\n".join(lines + notes))
     return args
 

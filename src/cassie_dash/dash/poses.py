@@ -2,8 +2,8 @@
 
 The standing task starts from these (`StandTaskConfig.pose_library`, read by
 `tasks.stand.load_pose_library`), so the standing policy learns to plant the feet from the
-states the dash hands it. One world per command (stepping in place at 0 m/s, a small negative
-command, slow walking up to 1 m/s), hand-tuned gait at each command; after a settle, every
+states the dash hands it. `repeats` worlds per command (stepping in place at 0 m/s, a small
+negative command, slow walking up to 1 m/s), hand-tuned gait at each command; after a settle, every
 `every`-th step of each world still standing is kept. With `stop_freq` the worlds at commands
 <= 0 step at the dash's stop clock; with `dr` each world is a randomized robot. Stored as a
 compressed .npz (< 1 MB): qpos (K, 35), qvel (K, 32), phase (K,), command (K,), ratio (K,),
@@ -34,7 +34,8 @@ class PoseConfig:
     """What the pose library samples."""
 
     commands: tuple[float, ...] = (0.0, 0.0, -0.2, 0.25, 0.5, 0.75, 1.0)
-    """Speed commands, one world each [m/s] (0 twice: stepping in place dominates the dash)."""
+    """Speed commands, `repeats` worlds each [m/s] (0 twice: stepping in place dominates the
+    dash)."""
     repeats: int = 2
     """Worlds per command (different start perturbations)."""
     steps: int = 400

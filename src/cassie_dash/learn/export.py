@@ -20,6 +20,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from cassie_dash.io import atomic_write
 from cassie_dash.learn.policy import Policy, PolicyNet
 
 INPUT_NAMES = ("obs", "h_in", "c_in")
@@ -88,12 +89,12 @@ def export_onnx(
     args = (torch.zeros(n, net.obs_dim), *net.zero_state(n))
     batch = torch.export.Dim("batch", min=1)
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with _quiet_export():
+
+    def write(tmp: str) -> None:  # atomically: a failed export leaves no half-written file
         torch.onnx.export(
             graph,
             args,
-            str(path),
+            tmp,
             input_names=list(INPUT_NAMES),
             output_names=list(OUTPUT_NAMES),
             dynamic_shapes={"obs": {0: batch}, "h_in": {1: batch}, "c_in": {1: batch}},
@@ -102,6 +103,9 @@ def export_onnx(
             external_data=False,
             verbose=False,
         )
+
+    with _quiet_export():
+        atomic_write(path, write)
     return path
 
 
