@@ -8,6 +8,7 @@ from dataclasses import replace
 import pytest
 import torch
 
+from cassie_dash.gait import clock
 from cassie_dash.model.mirror import mirror_qpos, mirror_qvel
 from cassie_dash.sim.randomize import RandomizationConfig
 from cassie_dash.tasks import registry
@@ -142,6 +143,19 @@ def test_frontier_sampling_fills_the_top_band() -> None:
     assert 0.4 < top_share(0.0) < 0.6  # uniform: the band is half of [0, 1.5]
     assert top_share(1.0) == 1.0
     assert 0.6 < top_share(0.5) < 0.85  # 0.5 + 0.5 * 0.5
+
+
+def test_a_resampled_command_reaches_the_steps_state_whole() -> None:
+    """Commands resampled after the reward: the state the observation is built from carries
+    the new ratio and the swing indicators of the new ratio (not the old one's)."""
+    cfg = RunTaskConfig(num_envs=8, nthread=1, curriculum=False, resample_prob=1.0)
+    env = RunTask(cfg)
+    env.auto_reset = False
+    for _ in range(3):
+        env.step(torch.zeros(8, 10))
+        st = env._state
+        want = clock.swing_indicator(clock.foot_phases(st.phase), st.ratio[:, None], cfg.kappa)
+        assert torch.equal(st.ratio, env.ratio) and torch.allclose(st.swing, want)
 
 
 def test_pinned_commands_must_be_one_finite_value_per_world() -> None:

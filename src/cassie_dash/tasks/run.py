@@ -178,8 +178,10 @@ class RunTask(CassieEnv):
         self._update_swing()
 
     def _update_swing(self) -> None:
+        """In place, as the commands change: the step's state (and so the critic's swing
+        inputs) then sees a command resampled after the reward, like its ratio and freq."""
         phis = clock.foot_phases(self.phase)
-        self.swing = clock.swing_indicator(phis, self.ratio[:, None], self.cfg.kappa)
+        self.swing.copy_(clock.swing_indicator(phis, self.ratio[:, None], self.cfg.kappa))
 
     def _advance(self) -> None:
         self.phase = clock.advance(self.phase, self.freq, self.policy_dt)
@@ -201,6 +203,7 @@ class RunTask(CassieEnv):
         due = self._rand(self.num_envs) < self.cfg.resample_prob
         if bool(due.any()):
             self._sample(due.nonzero().squeeze(-1))
+            self._update_swing()
 
     def _gait(self):
         return self.phase, self.ratio, self.freq, self.speed_cmd, self.swing
