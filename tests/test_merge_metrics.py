@@ -18,9 +18,10 @@ def load_tool():
     return mod
 
 
-def write_curve(path: Path, iterations: range) -> None:
+def write_curve(path: Path, iterations: range, mark: int = 0) -> None:
+    rows = [[i, 10 * i + mark] for i in iterations]
     with path.open("w", newline="") as f:
-        csv.writer(f).writerows([["iteration", "samples"], *[[i, 10 * i] for i in iterations]])
+        csv.writer(f).writerows([["iteration", "samples"], *rows])
 
 
 def iterations(path: Path) -> list[int]:
@@ -28,13 +29,21 @@ def iterations(path: Path) -> list[int]:
         return [int(r[0]) for r in list(csv.reader(f))[1:]]
 
 
-def test_merge_appends_only_new_iterations(tmp_path: Path) -> None:
+def test_merge_continues_the_curve_where_each_run_started(tmp_path: Path) -> None:
+    """A run resumed from an older checkpoint (3) replaces the curve's 4 and 5, a dropped
+    branch, as the trainer would: the curve is the line the weights came from."""
     tool = load_tool()
-    curve, run = tmp_path / "curve.csv", tmp_path / "run.csv"
+    curve, run, later = tmp_path / "curve.csv", tmp_path / "run.csv", tmp_path / "later.csv"
     write_curve(curve, range(1, 6))
-    write_curve(run, range(4, 9))  # resumed from an older checkpoint: 4 and 5 repeat
-    assert tool.merge(curve, [run]) == 3
-    assert iterations(curve) == list(range(1, 9))
+    write_curve(run, range(4, 9), mark=1)
+    write_curve(later, range(9, 11), mark=1)
+    with run.open("a") as f:
+        f.write("\n")  # a blank line is skipped
+    assert tool.merge(curve, [run, later]) == (7, 2)
+    assert iterations(curve) == list(range(1, 11))
+    with curve.open(newline="") as f:
+        samples = [int(r[1]) for r in list(csv.reader(f))[1:]]
+    assert samples == [10, 20, 30, *(10 * i + 1 for i in range(4, 11))]  # the run's 4 and 5
 
 
 def test_thin_keeps_every_nth_before_and_all_after(tmp_path: Path) -> None:

@@ -3,9 +3,11 @@
 Usage: python tools/merge_metrics.py CURVE RUN_METRICS [RUN_METRICS ...]
        python tools/merge_metrics.py --thin BEFORE EVERY CURVE
 
-Rows of each RUN_METRICS with an iteration past the curve's last are appended (a resumed run
-repeats nothing, but a run resumed from an older checkpoint would); the header must match. The
-result is checked (iterations strictly increasing) and written atomically over CURVE.
+Each RUN_METRICS continues the curve from the iteration before its first row, as the trainer
+continues it: a run resumed from an older checkpoint replaces the curve's rows past that point
+(a dropped branch, said with its count), so the curve is one line of training. The header
+must match; blank lines are skipped. The result is checked (iterations strictly increasing)
+and written atomically over CURVE.
 ``--thin`` keeps, of the rows before iteration BEFORE, only every EVERY-th iteration (and the
 last row before BEFORE), so a curve of every iteration stays a few MB.
 """
@@ -13,33 +15,38 @@ last row before BEFORE), so a curve of every iteration stays a few MB.
 from __future__ import annotations
 
 import csv
-import os
+import io
 import sys
-import tempfile
 from pathlib import Path
+
+from cassie_dash.io import atomic_write
 
 
 def read(path: Path) -> tuple[list[str], list[list[str]]]:
     with path.open(newline="") as f:
-        rows = list(csv.reader(f))
+        rows = [r for r in csv.reader(f) if r]
     if not rows:
         raise ValueError(f"{path}: empty")
     return rows[0], rows[1:]
 
 
-def merge(curve: Path, runs: list[Path]) -> int:
+def merge(curve: Path, runs: list[Path]) -> tuple[int, int]:
+    """Append each run from where it started; returns (rows appended, dropped-branch rows)."""
     header, rows = read(curve)
-    added = 0
+    added = dropped = 0
     for run in runs:
         run_header, run_rows = read(run)
         if run_header != header:
             raise ValueError(f"{run}: header differs from {curve}'s")
-        last = int(rows[-1][0]) if rows else -1
-        new = [r for r in run_rows if int(r[0]) > last]
-        rows += new
-        added += len(new)
+        if not run_rows:
+            continue
+        start = int(run_rows[0][0])
+        kept = [r for r in rows if int(r[0]) < start]
+        dropped += len(rows) - len(kept)
+        rows = kept + run_rows
+        added += len(run_rows)
     write(curve, header, rows)
-    return added
+    return added, dropped
 
 
 def write(curve: Path, header: list[str], rows: list[list[str]]) -> None:
@@ -48,11 +55,9 @@ def write(curve: Path, header: list[str], rows: list[list[str]]) -> None:
     its = [int(r[0]) for r in rows]
     if any(b <= a for a, b in zip(its, its[1:], strict=False)):
         raise ValueError("the curve's iterations are not strictly increasing")
-    fd, tmp = tempfile.mkstemp(dir=curve.parent, suffix=".csv.tmp")
-    os.chmod(tmp, curve.stat().st_mode & 0o777)  # mkstemp makes 0600; keep the curve's mode
-    with os.fdopen(fd, "w", newline="") as f:
-        csv.writer(f, lineterminator=newline).writerows([header, *rows])
-    os.replace(tmp, curve)
+    buf = io.StringIO(newline="")
+    csv.writer(buf, lineterminator=newline).writerows([header, *rows])
+    atomic_write(curve, lambda tmp: Path(tmp).write_bytes(buf.getvalue().encode()))
 
 
 def thin(curve: Path, before: int, every: int) -> int:
@@ -77,5 +82,6 @@ if __name__ == "__main__":
         sys.exit(0)
     if len(sys.argv) < 3:
         sys.exit(__doc__)
-    n = merge(Path(sys.argv[1]), [Path(p) for p in sys.argv[2:]])
-    print(f"appended {n} rows to {sys.argv[1]}")
+    n, dropped = merge(Path(sys.argv[1]), [Path(p) for p in sys.argv[2:]])
+    branch = f" (replacing {dropped} rows of a dropped branch)" if dropped else ""
+    print(f"appended {n} rows to {sys.argv[1]}{branch}")
