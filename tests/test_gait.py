@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from cassie_dash.gait import clock
-from cassie_dash.gait.schedule import HandTuned, Interpolated, Polynomial, resolve
+from cassie_dash.gait.schedule import HandTuned, Interpolated, Polynomial, past_its_range, resolve
 
 
 def test_hand_tuned_values() -> None:
@@ -144,3 +144,23 @@ def test_a_schedule_records_the_policy_it_was_searched_on(tmp_path, capsys) -> N
     assert fitted_on("optimized")["sha256"] == policy_sha256(
         schedule_path("optimized").parent / "run"
     )
+
+
+def test_a_speed_past_a_fitted_schedule_is_named(tmp_path, capsys) -> None:
+    """A fit or table ends at the fastest speed its search kept a gait at; a command past it
+    runs that speed's gait, and eval / dash say so (below it is the ramp's: not named)."""
+    fit = Polynomial((0.3, 0.1), (1.0, 0.3), (0.5, 4.5))
+    table = Interpolated((1.0, 4.0), (0.4, 0.6), (1.5, 2.5))
+    assert past_its_range(fit, [0.0, 2.0, 4.5]) is None and past_its_range(HandTuned(), [9]) is None
+    assert "speed 5 m/s is past the optimized schedule's top speed 4.5 m/s" in str(
+        past_its_range(fit, [5.0, 3.0, 5.0])
+    )
+    assert "4.5, 5 m/s is past the table schedule's top speed 4 m/s" in str(
+        past_its_range(table, [4.5, 5.0])
+    )
+    from cassie_dash.cli import main
+
+    fit.save(tmp_path / "fit.json")
+    argv = ["dash", "--schedule", str(tmp_path / "fit.json"), "--study-speed", "4", "5"]
+    assert main([*argv, "--trials", "10000"]) == 2  # refused after the schedule's check
+    assert "warning: speed 5 m/s is past the optimized schedule's top" in capsys.readouterr().err

@@ -236,6 +236,14 @@ def test_search_quick_cli_writes_the_four_outputs(tmp_path, capsys) -> None:
         r, f = table(torch.tensor([v]))
         assert float(r) == pytest.approx(sum(float(x["ratio"]) for x in rows) / len(rows))
         assert float(f) == pytest.approx(sum(float(x["freq"]) for x in rows) / len(rows))
+    # a search of one speed fits nothing, and leaves no earlier schedule to pass for its own
+    small = {"speed-min": 2, "speed-max": 2, "ratio-points": 3, "freq-points": 3, "window": 10}
+    small |= {"settle-min": 10, "settle-max": 10}
+    argv = [*(x for k, v in small.items() for x in (f"--{k}", str(v))), "--out", str(out)]
+    assert search_main(argv, policy=FakePolicy()) == 0
+    assert "no schedule fitted" in capsys.readouterr().out
+    assert (out / "grid.csv").is_file()
+    assert not any((out / n).exists() for n in ("schedule.json", "table.json", "schedule.png"))
 
 
 @pytest.mark.parametrize(

@@ -328,4 +328,7 @@ def run_search(
         fit.save(paths["table"], policy=fitted_on)
         top_pts = {c: table[c][top] for c in ("speed", "ratio", "freq")}
         schedule_figure(paths["figure"], top_pts, schedule, (cfg.speed_min, cfg.speed_max))
+    else:  # no fit: an earlier search's schedule in --out would pass for this one's
+        for name in ("schedule.json", "table.json", "schedule.png"):
+            (out / name).unlink(missing_ok=True)
     return SearchResult(table=table, schedule=schedule, paths=paths)

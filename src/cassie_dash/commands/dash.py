@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Annotated, Any
@@ -96,7 +97,7 @@ def dash_cmd(argv: list[str], prog: str) -> int:
 def _dash(args: DashArgs) -> int:
     from cassie_dash.dash import trials as T
     from cassie_dash.dash.trials import MAX_WORLDS
-    from cassie_dash.gait.schedule import resolve
+    from cassie_dash.gait.schedule import past_its_range, resolve
     from cassie_dash.learn.interface import warn_other_policy
 
     check_out(args.out, "dir")
@@ -112,7 +113,9 @@ def _dash(args: DashArgs) -> int:
             raise ValueError(f"--best-speed with --speed {cfg.speed}: choose one")
         cfg = replace(cfg, speed=best_speed(args.run_policy))
         print(f"best speed held by {args.run_policy}: {cfg.speed} m/s")
-    resolve(cfg.schedule)  # a bad schedule fails before any simulation
+    past = past_its_range(resolve(cfg.schedule), args.study_speed or (cfg.speed,))
+    if past:  # (a bad schedule failed there, before any simulation)
+        print(f"warning: {past}", file=sys.stderr)
     warn_other_policy(cfg.schedule, args.run_policy)
     if args.study_stop and args.study_speed:
         raise ValueError("--study-stop and --study-speed: choose one study per run")

@@ -83,7 +83,7 @@ def _checked_speeds(args: EvalRunArgs) -> list[float]:
 def eval_run_cmd(argv: list[str], prog: str) -> int:
     args = tyro.cli(EvalRunArgs, args=argv, prog=prog)
     from cassie_dash.analysis.evaluate import as_dicts, evaluate_run
-    from cassie_dash.gait.schedule import resolve
+    from cassie_dash.gait.schedule import past_its_range, resolve
     from cassie_dash.learn.interface import say_randomization, warn_other_policy
     from cassie_dash.learn.policy import Policy
 
@@ -91,6 +91,10 @@ def eval_run_cmd(argv: list[str], prog: str) -> int:
         speeds = _checked_speeds(args)
         policy = Policy.load(args.policy)
         warn_other_policy(args.schedule, args.policy)
+        schedule = resolve(args.schedule)
+        past = past_its_range(schedule, speeds)
+        if past:
+            print(f"warning: {past}", file=sys.stderr)
         if args.dr:
             say_randomization(policy, args.randomization)
         rows = evaluate_run(
@@ -102,7 +106,7 @@ def eval_run_cmd(argv: list[str], prog: str) -> int:
             episodes=args.episodes,
             dr=args.dr,
             randomization=args.randomization,
-            schedule=resolve(args.schedule),
+            schedule=schedule,
             ratio_delta=args.ratio_delta,
             freq_delta=args.freq_delta,
             physics_dt=args.physics_dt,

@@ -11,6 +11,7 @@ ratio that jumps between the last two speeds, which the table keeps (docs/RESULT
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -191,6 +192,26 @@ def resolve(spec: str | None, default_dir: Path | None = None) -> GaitSchedule:
     shipped per-speed top-5 means; else a JSON path of either kind."""
     path = schedule_path(spec, default_dir)
     return HandTuned() if path is None else load(path)
+
+
+def past_its_range(schedule: GaitSchedule, speeds: Sequence[float]) -> str | None:
+    """A note if a commanded speed lies above the speeds a fitted or tabled schedule covers
+    (None if not): it then runs the gait of its top speed, clamped. Below is expected (the
+    dash's ramp from standing); the hand-tuned schedule covers every speed."""
+    if isinstance(schedule, Polynomial):
+        top = schedule.speed_range[1]
+    elif isinstance(schedule, Interpolated):
+        top = schedule.speeds[-1]
+    else:
+        return None
+    past = sorted({float(v) for v in speeds if v > top + 1e-9})
+    if not past:
+        return None
+    given = ", ".join(f"{v:g}" for v in past)
+    return (
+        f"speed {given} m/s is past the {schedule.name} schedule's top speed {top:g} m/s (the "
+        "fastest its search kept a gait at): it runs that speed's gait"
+    )
 
 
 def fitted_on(spec: str | None, default_dir: Path | None = None) -> dict | None:
