@@ -31,11 +31,16 @@ def test_swing_indicator_matches_plain_loop() -> None:
             assert abs(i - (1.0 if p >= 1 - r else 0.0)) < 1e-3
 
 
-def test_indicator_continuous_across_wrap() -> None:
-    r = torch.tensor(0.4)
-    a = clock.swing_indicator(torch.tensor(0.9999), r)
-    b = clock.swing_indicator(torch.tensor(0.0), r)
-    assert abs(float(a - b)) < 0.02
+@pytest.mark.parametrize("kappa", [4.0, 25.0, 100.0])
+@pytest.mark.parametrize("ratio", [0.05, 0.4, 0.95])
+def test_indicator_continuous_across_wrap_and_averages_the_ratio(kappa, ratio) -> None:
+    r = torch.tensor(ratio, dtype=torch.float64)
+    a = clock.swing_indicator(torch.tensor(1.0 - 1e-9, dtype=torch.float64), r, kappa)
+    b = clock.swing_indicator(torch.tensor(0.0, dtype=torch.float64), r, kappa)
+    assert abs(float(a - b)) < 1e-6
+    phi = (torch.arange(20000, dtype=torch.float64) + 0.5) / 20000
+    mean = float(clock.swing_indicator(phi, r, kappa).mean())
+    assert mean == pytest.approx(ratio, abs=1e-6)
 
 
 def test_two_flight_phases_when_ratio_above_half() -> None:

@@ -39,14 +39,17 @@ def _scale(kappa: float) -> float:
 def swing_indicator(phi: torch.Tensor, ratio: torch.Tensor, kappa: float = 100.0) -> torch.Tensor:
     """~1 during swing (phi in [1 - ratio, 1)), ~0 in stance; 0.5 on the edges.
 
-    phi in [0, 1). The box [1 - ratio, 1) is summed with its copy one cycle earlier so the
-    indicator is continuous across the wrap at phi = 0. Shapes broadcast, e.g. (N, 2).
+    phi in [0, 1). The box [1 - ratio, 1) is summed with its copies one cycle earlier and
+    one later, so the indicator is continuous across the wrap at phi = 0 and averages to
+    `ratio` over a cycle at any kappa (the copies two cycles away add < 1e-9 for kappa >= 4).
+    Shapes broadcast, e.g. (N, 2).
     """
     s = _scale(kappa)
     a = 1.0 - ratio
-    box = torch.sigmoid((phi - a) / s) - torch.sigmoid((phi - 1.0) / s)
-    box_prev = torch.sigmoid((phi - a + 1.0) / s) - torch.sigmoid(phi / s)
-    return (box + box_prev).clamp(0.0, 1.0)
+    out = torch.zeros_like(torch.as_tensor(phi - a))
+    for k in (-1.0, 0.0, 1.0):  # the box shifted by -k cycles
+        out = out + torch.sigmoid((phi - a + k) / s) - torch.sigmoid((phi - 1.0 + k) / s)
+    return out.clamp(0.0, 1.0)
 
 
 def stance_indicator(phi: torch.Tensor, ratio: torch.Tensor, kappa: float = 100.0) -> torch.Tensor:
