@@ -2,9 +2,12 @@
 # Regenerate everything that depends on the shipped running policy, after `cassie-dash ship run`:
 # phases (stored with the policy), the pose library, the stand eval, the judged and randomized
 # evals, the dash at 4 and 5 m/s, both stop studies, the video, the search and the mechanics.
-# Outputs under OUT (default runs/post); each step's last stdout line (JSON) in OUT/<step>.json.
-# About 9 min on 2 idle cores (sessions 27-28). Copy into docs/ and policies/ by hand what is
-# shipped (policies/campaign/README.md, "Screen, judge, ship").
+# The phases and the pose library are written in place (policies/run/phases.json,
+# policies/poses.npz: they belong to the newly shipped policy; `git checkout` them to evaluate
+# a candidate without shipping it); every other output under OUT (default runs/post), each
+# step's last stdout line (JSON) in OUT/<step>.json. About 9 min on 2 idle cores (sessions
+# 27-28). Copy into docs/ and policies/ by hand what is shipped (policies/campaign/README.md,
+# "Screen, judge, ship").
 # STOP_FREQ (default 2.5 Hz; "none" for the schedule's clock): the dash's stop clock, passed to
 # `phases` and `poses` (docs/RESULTS.md, session 18).
 # Usage: [STOP_FREQ=F] tools/post_ship.sh [OUT]

@@ -15,6 +15,7 @@ import torch
 
 from cassie_dash.dash.config import EVENTS, STAGES, DashConfig
 from cassie_dash.dash.trials import load_policies, phases_for, run_trials
+from cassie_dash.tasks.env import POLICY_DT
 
 
 class Handover:
@@ -23,6 +24,7 @@ class Handover:
 
     def __init__(self, before, after, calls: int):
         self.before, self.after, self.calls, self.k = before, after, calls, 0
+        self.meta = after.meta  # the candidate's training record: the dash checks its PD
 
     def reset(self, mask=None) -> None:
         self.before.reset(mask)
@@ -38,7 +40,7 @@ def main(n: int, speed: float, seed: int, candidate: str) -> None:
     run_p, ship = load_policies("policies/run", "policies/stand")
     _, cand = load_policies("policies/run", candidate)
     cfg = DashConfig(speed=speed)
-    stand = Handover(ship, cand, round(cfg.stand_s / 0.025))  # 40 Hz policy steps
+    stand = Handover(ship, cand, round(cfg.stand_s / POLICY_DT))
     out, _ = run_trials(run_p, stand, phases_for("policies/run"), cfg, trials=n, dr=True, seed=seed)
     switched = torch.isfinite(out.times[:, EVENTS.index("switch")])
     after = (out.fell_stage == STAGES.index("stop")) & switched
