@@ -35,6 +35,13 @@ def nominal_foot_quat(model: mujoco.MjModel) -> torch.Tensor:
     return torch.tensor(data.xquat[ids], dtype=torch.float32)
 
 
+def _curriculum_floor(cfg: RunTaskConfig) -> float:
+    """The curriculum's first top speed: `curriculum_start`, within `speed_range` (a start
+    below the range starts at its bottom)."""
+    lo, hi = cfg.speed_range
+    return min(max(cfg.curriculum_start, lo), hi)
+
+
 class RunTask(CassieEnv):
     """Gait-conditioned running."""
 
@@ -43,8 +50,7 @@ class RunTask(CassieEnv):
 
     def __init__(self, cfg: RunTaskConfig, sim=None, schedule: GaitSchedule | None = None):
         self.schedule = schedule or HandTuned()
-        lo, hi = cfg.speed_range  # a curriculum starting below the range starts at its bottom
-        self.speed_max = min(max(cfg.curriculum_start, lo), hi) if cfg.curriculum else hi
+        self.speed_max = _curriculum_floor(cfg) if cfg.curriculum else cfg.speed_range[1]
         self.fixed_commands: tuple[torch.Tensor, ...] | None = None
         super().__init__(cfg, sim)
 
@@ -245,9 +251,7 @@ class RunTask(CassieEnv):
     def load_task_state(self, state: dict) -> None:
         """Restore `task_state()` after a resume."""
         saved = float(state.get("speed_max", self.speed_max))
-        floor = min(
-            max(self.cfg.curriculum_start, self.cfg.speed_range[0]), self.cfg.speed_range[1]
-        )
+        floor = _curriculum_floor(self.cfg)
         top = self.cfg.speed_range[1]  # a narrower range on the resume wins over the saved level
         self.speed_max = min(max(saved, floor), top) if self.cfg.curriculum else self.speed_max
         self.curriculum_score = float(state.get("curriculum_score", 0.0)) if saved >= floor else 0.0
