@@ -239,3 +239,44 @@ def test_per_world_speeds_match_one_dash_per_speed() -> None:
 def test_bad_per_world_speeds_are_rejected(speeds: list[float], match: str) -> None:
     with pytest.raises(ValueError, match=match):
         DashController(FakeEnv(2), FakePolicy(1.0), FakePolicy(0.0), PHASES, CFG, speeds=speeds)
+
+
+class FeetEnv(FakeEnv):
+    """FakeEnv whose standing worlds end wrong at the line: world 1 stands on unloaded feet
+    (a foot in the air or a fall onto something else), world 2 keeps its left foot behind
+    the line; world 0 stands as FakeEnv does."""
+
+    def step(self, action: torch.Tensor):
+        out = super().step(action)
+        stand = action[:, 0] <= 0.5
+        st = self._state
+        if bool(stand[1]):
+            st.foot_force[1, :, 2] = 0.0
+        if bool(stand[2]) and float(st.base_pos[2, 0]) > CFG.distance:
+            st.foot_pos[2, 0, 0] = CFG.distance - 0.1
+        return out
+
+
+def test_unloaded_feet_and_a_foot_short_of_the_line_fail_the_dash() -> None:
+    """The judge at the end of the hold: both feet loaded ("contact") and both feet and the
+    pelvis past the line ("short"), each failing only its own world."""
+    env = FeetEnv(3)
+    ctrl = DashController(
+        env, FakePolicy(1.0), FakePolicy(0.0), PHASES, CFG, place_start=lambda e, x: e.place(x)
+    )
+    out = ctrl.run()
+    assert out.success.tolist() == [True, False, False]
+    assert [REASONS[int(r)] for r in out.reason[1:]] == ["contact", "short"]
+    assert torch.isfinite(out.finish_time).all()  # all three crossed the line in time
+    assert torch.isfinite(ev(out, "end")).all()  # and were judged at the end of the hold
+
+
+def test_race_time_out_fires_at_the_limit() -> None:
+    """A runner that never reaches the line fails when the race limit runs out, not at the
+    controller's step cap."""
+    cfg = replace(CFG, max_race_s=0.5)
+    out, env, _, _ = run_fake(["apex"], cfg=cfg, run_value=0.0)
+    assert REASONS[int(out.reason[0])] == "timeout"
+    k_limit = round((cfg.stand_s + cfg.race_limit_s) / DT)
+    assert k_limit <= env.k <= k_limit + 2
+    assert env.k < DashController(FakeEnv(1), FakePolicy(0), FakePolicy(0), PHASES, cfg).max_steps()

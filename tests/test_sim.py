@@ -98,6 +98,37 @@ def test_diverging_world_is_flagged_and_isolated(dof: int) -> None:
     assert not sim.step(20).diverged.any()
 
 
+def test_a_world_mujoco_raised_in_is_flagged() -> None:
+    """A MuJoCo error in one world (mujoco.batch's SimulationError: that world kept its
+    state, the others ran) flags that world alone."""
+
+    class Raising:
+        def __init__(self, batch) -> None:
+            self._batch = batch
+
+        def __getattr__(self, name: str):
+            return getattr(self._batch, name)
+
+        def step(self, **kw) -> None:
+            self._batch.step(**kw)
+            raise mujoco.batch.SimulationError(np.array([2]), "mj_stackAlloc: out of memory")
+
+    sim = CpuSim(3, 1)
+    _start(sim)
+    sim.batch = Raising(sim.batch)
+    assert sim.step(4).diverged.tolist() == [False, False, True]
+
+
+def test_a_non_finite_state_is_flagged_on_read() -> None:
+    """State that is not finite when read (written from outside, or a backend that does not
+    reset a blown-up world) is flagged, whatever MuJoCo's counters say."""
+    sim = CpuSim(3, 1)
+    _start(sim)
+    sim._qpos[0, 3] = np.inf
+    sim._qvel[2, 0] = np.nan
+    assert sim.read().diverged.tolist() == [True, False, True]
+
+
 def test_deterministic() -> None:
     out = []
     for _ in range(2):

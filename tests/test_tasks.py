@@ -303,6 +303,64 @@ def test_fall_penalty_is_subtracted_on_falls_only() -> None:
         RunTaskConfig(fall_penalty=-1.0)
 
 
+def test_nan_actions_act_as_zero() -> None:
+    """A NaN from the policy never reaches the simulator: it is the neutral target."""
+
+    def obs_after(actions: torch.Tensor) -> torch.Tensor:
+        env = RunTask(RunTaskConfig(num_envs=3, nthread=1, seed=5))
+        for _ in range(3):
+            obs, rew, *_ = env.step(actions)
+            assert torch.isfinite(rew).all()
+        return obs["critic"]
+
+    bad = torch.zeros(3, 10)
+    bad[1, [0, 4]] = float("nan")
+    bad[2] = float("nan")
+    assert torch.equal(obs_after(bad), obs_after(torch.zeros(3, 10)))
+
+
+def test_a_diverged_world_earns_nothing_and_ends_alone() -> None:
+    """A world whose physics blew up gets reward 0 and a termination; the others step on."""
+    env = RunTask(RunTaskConfig(num_envs=3, nthread=1, seed=2))
+    ref = RunTask(RunTaskConfig(num_envs=3, nthread=1, seed=2))
+    env.sim._qvel[1, 0] = float("nan")
+    obs, rew, dones, extras = env.step(torch.zeros(3, 10))
+    obs_r, rew_r, *_ = ref.step(torch.zeros(3, 10))
+    assert float(rew[1]) == 0.0 and float(rew_r[1]) > 0.0
+    assert extras["terminated"].tolist() == [False, True, False] and bool(dones[1])
+    assert float(extras["log"]["/metrics/diverged"]) == 1.0
+    assert torch.equal(rew[[0, 2]], rew_r[[0, 2]])
+    assert torch.equal(obs["critic"][[0, 2]], obs_r["critic"][[0, 2]])
+    assert torch.isfinite(obs["policy"]).all() and torch.isfinite(obs["critic"]).all()
+
+
+def test_a_fall_on_the_last_step_is_not_a_time_out() -> None:
+    """rsl-rl bootstraps time-outs from the critic: a world that falls on its episode's last
+    step must be a termination only."""
+
+    def run(steps: int, episode_steps: int, min_height: float) -> tuple[torch.Tensor, ...]:
+        cfg = RunTaskConfig(
+            num_envs=4, nthread=1, seed=3, min_height=min_height, episode_steps=episode_steps,
+            curriculum_settle_s=0.0,
+        )  # fmt: skip
+        env = RunTask(cfg)
+        falls, outs = [], []
+        for _ in range(steps):
+            _, _, _, extras = env.step(torch.zeros(4, 10))
+            falls.append(extras["terminated"])
+            outs.append(extras["time_outs"])
+        return torch.stack(falls), torch.stack(outs)
+
+    # min_height 1.0 m sits above the start height: every world falls within a few steps
+    fell, _ = run(3, 1000, 1.0)
+    k = int(fell.any(1).nonzero()[0])  # the first step with a fall
+    fell_k, out_k = run(k + 1, k + 1, 1.0)  # the same steps, the episode ending at step k
+    assert torch.equal(fell_k, fell[: k + 1]) and fell_k[k].any()
+    assert torch.equal(out_k[k], ~fell_k[k]) and not out_k[:k].any()
+    fell_up, out_up = run(k + 1, k + 1, 0.3)  # standing worlds time out there instead
+    assert not fell_up.any() and out_up[k].all() and not out_up[:k].any()
+
+
 def test_mirror_maps_are_involutions() -> None:
     env = RunTask(RunTaskConfig(num_envs=3, nthread=1))
     o = env.get_observations()
