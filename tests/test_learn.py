@@ -182,7 +182,9 @@ def test_ppo_config_rejects_bad_values(kw: dict, msg: str) -> None:
 def test_train_checkpoint_resume(tmp_path: Path) -> None:
     ppo = small_ppo()
     per_it = 8 * ppo.num_steps_per_env
-    runner = Runner(ReachEnv(), ppo, train_cfg(tmp_path, 3 * per_it), obs_layout=LAYOUT)
+    env = ReachEnv()
+    env.task_state = lambda: {"level": 7}  # the task's progress (RunTask: its curriculum)
+    runner = Runner(env, ppo, train_cfg(tmp_path, 3 * per_it), obs_layout=LAYOUT)
     summary = runner.learn()
     assert summary["iteration"] == 3 and summary["samples"] == 3 * per_it
     assert not summary["interrupted"]
@@ -202,8 +204,19 @@ def test_train_checkpoint_resume(tmp_path: Path) -> None:
     assert torch.equal(ckpt["rng"]["torch"], torch.get_rng_state())
     assert torch.equal(ckpt["env_rng"], runner.env.gen.get_state())
     fresh = ReachEnv()
+    restored: dict = {}
+    fresh.load_task_state = restored.update
     assert not torch.equal(fresh.gen.get_state(), ckpt["env_rng"])
     resumed = Runner(fresh, ppo, train_cfg(tmp_path, 4 * per_it, resume=str(latest)))
+    assert restored == {"level": 7}
+    # Adam's moments and step counts, and the episode windows the progress line reports
+    opt_then, opt_now = ckpt["optimizer_state_dict"]["state"], resumed.alg.optimizer.state_dict()
+    assert opt_then and opt_then.keys() == opt_now["state"].keys()
+    for i, slot in opt_then.items():
+        for name, value in slot.items():
+            assert torch.equal(opt_now["state"][i][name], value), (i, name)
+    assert resumed.stats.state_dict() == runner.stats.state_dict() == ckpt["episode_stats"]
+    assert len(ckpt["episode_stats"]["lengths"]) > 0
     # the env's stream goes on where the run was, not from the seed's first draws again
     assert torch.equal(fresh.gen.get_state(), ckpt["env_rng"])
     assert resumed.iteration == 3 and resumed.samples == 3 * per_it

@@ -15,6 +15,7 @@ from cassie_dash.tasks import registry
 from cassie_dash.tasks.env import NoiseConfig
 from cassie_dash.tasks.manager import RewardManager, TermWeight
 from cassie_dash.tasks.run import RunTask, RunTaskConfig
+from cassie_dash.tasks.terms import observations as O
 from cassie_dash.tasks.terms import rewards as R
 
 from .helpers import constructed_state
@@ -49,6 +50,53 @@ def test_run_observation_layout() -> None:
     # the task block: clock (sin, cos), ratio, freq, speed
     assert torch.allclose(o[:, 35:37].norm(dim=-1), torch.ones(2), atol=1e-5)
     assert torch.equal(o[:, 37], env.ratio) and torch.equal(o[:, 39], env.speed_cmd)
+    assert torch.equal(o[:, 38], env.freq) and not torch.equal(env.freq, env.ratio)
+
+
+def test_observation_blocks_hold_their_named_fields() -> None:
+    """Split by their layouts, the actor's robot state and the critic's privileged block give
+    back the state fields they are named after (each filled with its own values)."""
+
+    st = constructed_state(vx=0.7, foot_vel=(0.1, 0.2), foot_force=(30.0, 60.0), swing=(1, 0))
+    fields = ("gyro", "motor_pos", "motor_vel", "passive_pos", "passive_vel", "foot_pos")
+    for i, name in enumerate(fields):
+        x = getattr(st, name)
+        x.copy_(torch.arange(x.numel(), dtype=torch.float32).view_as(x) + 100.0 * (i + 1))
+    names = [n for n, _ in O.ROBOT_STATE_LAYOUT]
+    blocks = O.robot_state(st).split([d for _, d in O.ROBOT_STATE_LAYOUT], dim=-1)
+    values = [st.base_quat_h, st.gyro, *(getattr(st, f) for f in fields[1:5])]
+    want = dict(zip(names, values, strict=True))
+    for name, block in zip(names, blocks, strict=True):
+        assert torch.equal(block, want[name]), name
+    blocks = O.privileged(st).split([d for _, d in O.PRIVILEGED_LAYOUT], dim=-1)
+    want = {
+        "base_vel_h": st.base_vel_h, "base_height": st.base_pos[:, 2:3],
+        "foot_force": st.foot_force.flatten(1) / 300.0, "foot_vel": st.foot_vel.flatten(1),
+        "foot_height": st.foot_pos[:, :, 2], "swing": st.swing,
+    }  # fmt: skip
+    for (name, _), block in zip(O.PRIVILEGED_LAYOUT, blocks, strict=True):
+        assert torch.equal(block, want[name]), name
+
+
+def test_the_privileged_mirror_swaps_the_feet() -> None:
+    """Oracle: mirroring the critic's privileged block of a state equals the block of the
+    mirrored state, built by hand (y negated, left and right feet swapped)."""
+
+    def state(sign: float, feet: list[int]):
+        st = constructed_state(vx=0.7, swing=(1.0, 0.25))
+        st.base_vel_h[0, 1] = sign * 0.3
+        force = torch.tensor([[10.0, 20.0, 300.0], [5.0, -7.0, 100.0]])
+        vel = torch.tensor([[0.5, 0.1, -0.2], [-0.4, -0.3, 0.6]])
+        height = torch.tensor([0.12, 0.03])
+        flip = torch.tensor([1.0, sign, 1.0])
+        st.foot_force[0] = force[feet] * flip
+        st.foot_vel[0] = vel[feet] * flip
+        st.foot_pos[0, :, 2] = height[feet]
+        st.swing[0] = torch.tensor([1.0, 0.25])[feet]
+        return st
+
+    mirrored = O.mirror_privileged(O.privileged(state(1.0, [0, 1])))
+    assert torch.allclose(mirrored, O.privileged(state(-1.0, [1, 0])))
 
 
 def test_bad_config_values() -> None:
@@ -248,6 +296,46 @@ def test_reward_terms_on_constructed_states() -> None:
     assert short == pytest.approx([0.0, 0.0, 1.0, 3.0])
 
 
+@pytest.fixture(scope="module")
+def run_terms() -> dict:
+    return RunTask(RunTaskConfig(num_envs=1, nthread=1)).reward_terms()
+
+
+@pytest.mark.parametrize("foot", [0, 1])
+def test_the_run_tasks_per_foot_terms_read_their_own_foot(run_terms: dict, foot: int) -> None:
+    """Each `_left` / `_right` term costs its own foot alone: a loaded swinging foot, a sliding
+    stance foot (not a moving swing foot), a swinging foot below its apex height."""
+    side, other = ("left", "right") if foot == 0 else ("right", "left")
+    one = tuple(float(i == foot) for i in range(2))
+
+    def cost(name: str, st) -> float:
+        return float(run_terms[name](st))
+
+    st = constructed_state(foot_force=tuple(300.0 * x for x in one), swing=one, cmd=0.5)
+    assert (
+        cost(f"swing_force_{side}", st) == pytest.approx(300.0)
+        and cost(f"swing_force_{other}", st) == 0
+    )
+    assert cost(f"slow_swing_force_{side}", st) > 0 and cost(f"slow_swing_force_{other}", st) == 0
+    slide = constructed_state(foot_vel=tuple(0.5 * x for x in one))
+    assert cost(f"stance_speed_{side}", slide) == pytest.approx(0.5)
+    assert cost(f"stance_speed_{other}", slide) == 0
+    swinging = constructed_state(foot_vel=tuple(0.5 * x for x in one), swing=one)
+    assert cost(f"stance_speed_{side}", swinging) == 0  # a swing foot is meant to move
+    low = constructed_state(swing=one, cmd=3.0)  # both feet on the ground, one of them swinging
+    assert cost(f"swing_height_{side}", low) > 0 and cost(f"swing_height_{other}", low) == 0
+    low.foot_pos[0, foot, 2] = 1.0  # above any apex target
+    assert cost(f"swing_height_{side}", low) == 0
+
+
+def test_forward_speed_has_a_dead_zone_of_5_cm_per_s(run_terms: dict) -> None:
+    err = [
+        float(run_terms["forward_speed"](constructed_state(vx=v, cmd=3.0)))
+        for v in (2.96, 3.04, 3.1, 2.8)
+    ]
+    assert err == pytest.approx([0.0, 0.0, 0.05, 0.15], abs=1e-6)  # float32
+
+
 def test_manager_bounds_and_nan_guard() -> None:
     terms = {"a": lambda s: torch.tensor([0.0, 1.0, float("nan")]), "b": lambda s: torch.zeros(3)}
     m = RewardManager(terms, {"a": TermWeight(1.0, 1.0), "b": TermWeight(3.0, 1.0)})
@@ -397,8 +485,12 @@ def test_mirrored_state_under_mirrored_actions_stays_mirrored() -> None:
     for _ in range(20):
         a0 = 0.1 * torch.randn((1, 10), generator=g)
         env.step(torch.cat([a0, env.mirror_actions(a0)]))
-    o = env.get_observations()["policy"]
-    assert torch.allclose(env.mirror_obs("policy", o[:1]), o[1:], atol=0.05)
+    o = env.get_observations()
+    assert torch.allclose(env.mirror_obs("policy", o["policy"][:1]), o["policy"][1:], atol=0.05)
+    # the critic's too (privileged feet swapped): a map that only undoes itself would not do
+    c = o["critic"]
+    assert torch.allclose(env.mirror_obs("critic", c[:1]), c[1:], atol=0.05)
+    assert not torch.allclose(c[:1], c[1:], atol=0.05)
 
 
 def test_gymnasium_env_passes_check_env() -> None:
