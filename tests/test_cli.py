@@ -84,7 +84,12 @@ def test_eval_run_bad_input(random_policy: str, capsys) -> None:
     assert main(["eval", "run", "--policy", random_policy, "--speeds", "9"]) == 2
     assert "allowed range" in capsys.readouterr().err
     assert main(["eval", "run", "--policy", "/nonexistent/policy"]) == 2
+    assert "/nonexistent/policy" in capsys.readouterr().err
     for flags, msg in (
+        (["--seconds", "2", "--settle", "2"], "seconds=2.0: must exceed the 2.0 s settle"),
+        (["--settle", "-1"], "eval.settle_s=-1.0: allowed range [0, 3600]"),
+        (["--ramp", "-0.5"], "eval.ramp_s=-0.5: allowed range [0, 3600]"),
+        (["--seconds", "1e6"], "eval.seconds=1000000.0: allowed range [0, 36000]"),
         (["--episodes", "0"], "episodes=0: allowed range [1, 100000]"),
         (["--physics-dt", "0"], "physics_dt=0.0 s"),
         (["--physics-dt", "0.0007"], "whole multiple"),
@@ -216,6 +221,14 @@ def test_eval_stand_json(tmp_path, capsys) -> None:
     assert main([*short[:-5], "none", *short[-4:], "--json"]) == 0
     res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert res["success_apex"] is None and 0.0 <= res["success_random"] <= 1.0
+    for flags, msg in (
+        (["--trials", "0"], "--trials 0: allowed range [1, 10000]"),
+        (["--trials", "10001"], "--trials 10001: allowed range [1, 10000]"),
+        (["--nominal-seconds", "0"], "--nominal-seconds 0.0: allowed range (0, 3600] s"),
+        (["--nominal-seconds", "nan"], "--nominal-seconds nan: allowed range (0, 3600] s"),
+    ):
+        assert main([*argv, "--trials", "1", "--nominal-seconds", "1", *flags]) == 2
+        assert msg in capsys.readouterr().err
     np.savez(lib, qpos=np.tile(NOMINAL_QPOS, (k, 1)), qvel=np.zeros((k, 32)))  # no phases
     assert main([*argv, "--trials", "1", "--nominal-seconds", "1"]) == 2
     assert "records no clock phase per state" in capsys.readouterr().err
