@@ -92,7 +92,7 @@ def test_eval_run_bad_input(random_policy: str, capsys) -> None:
         (["--seconds", "1e6"], "eval.seconds=1000000.0: allowed range [0, 36000]"),
         (["--episodes", "0"], "episodes=0: allowed range [1, 100000]"),
         (["--physics-dt", "0"], "physics_dt=0.0 s"),
-        (["--physics-dt", "0.0007"], "whole multiple"),
+        (["--physics-dt", "0.0007"], "whole multiple of physics_dt * 1 (the nearest: 0.00069444"),
         (["--ratio-delta", "nan"], "--ratio-delta nan: allowed range [-0.9, 0.9]"),
         (["--freq-delta", "5"], "--freq-delta 5.0: allowed range [-2.5, 2.5]"),
         (["--speeds", "1,,2"], "--speeds '1,,2': expected comma-separated numbers"),

@@ -159,6 +159,18 @@ def test_bad_input_exits_2(policies, tmp_path, capsys) -> None:
         (["phases", "--out", str(tmp_path)], "is a folder; give a file name"),
         (["poses", "--out", str(tmp_path / "file" / "p.npz")], "is a file, not a folder"),
         (["poses", "--every", "1000"], "every=1000: at most the 320 steps"),
+        # the shipped files are not overwritten with another policy's or another robot's
+        *(
+            (
+                [c, "--policy", policies["run"]],
+                f"is the shipped policy's; --policy {policies['run']} is not policies/run",
+            )
+            for c in ("phases", "poses")
+        ),
+        (
+            ["poses", "--dr"],
+            "poses.npz is the shipped policy's; --dr (the shipped library is nominal)",
+        ),
         *(
             ([c, "--threads", "0"], "--threads 0: allowed range [1, 1024]")
             for c in ("dash", "phases", "poses")

@@ -24,9 +24,10 @@ def substeps_for(physics_dt: float, hold: int = 1) -> int:
     """Physics steps per env step so that `hold` env steps make one 40 Hz policy step."""
     n = POLICY_DT / physics_dt / hold if physics_dt > 0 and hold >= 1 else 0.0
     if abs(n - round(n)) > 1e-6 or round(n) < 1:  # also for NaN
+        near = f" (the nearest: {POLICY_DT / hold / round(n)!r})" if round(n) >= 1 else ""
         raise ValueError(
             f"physics_dt={physics_dt} s with {hold} records per policy step: "
-            f"{POLICY_DT} s must be a whole multiple of physics_dt * {hold}"
+            f"{POLICY_DT} s must be a whole multiple of physics_dt * {hold}{near}"
         )
     return round(n)
 

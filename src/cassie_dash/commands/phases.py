@@ -16,6 +16,22 @@ from cassie_dash.cli import command, emit_json
 from cassie_dash.commands.common import check_threads, guarded, load_run_policy, parse
 from cassie_dash.io import check_out
 
+SHIPPED_POLICY = "policies/run"
+
+
+def check_shipped_out(args, default_out: str, why: str = "") -> None:
+    """Refuse to overwrite a shipped file (`default_out`, the `--out` default) with what was
+    measured on another policy (or, `why`, on other settings): the shipped dash, tests and
+    docs read it, and it cannot always be regenerated bit for bit on another CPU."""
+    if Path(args.out) != Path(default_out):
+        return
+    if Path(args.policy).resolve() != Path(SHIPPED_POLICY).resolve():
+        why = f"--policy {args.policy} is not {SHIPPED_POLICY}"
+    if why:
+        raise ValueError(
+            f"--out {args.out} is the shipped policy's; {why}: give --out a path of its own"
+        )
+
 
 # --- phases ---------------------------------------------------------------------------------------
 @dataclass
@@ -23,7 +39,7 @@ class PhasesArgs:
     """Measure the running policy's start phase (GRF crossing) and apex phases stepping in place;
     writes the JSON (kept with the policy) and two figures beside it."""
 
-    policy: str = "policies/run"
+    policy: str = SHIPPED_POLICY
     """Running policy: a folder (policy.pt + meta.json) or a checkpoint .pt."""
     steps: int = 1200
     """Policy steps per world."""
@@ -61,6 +77,7 @@ def _phases(args: PhasesArgs) -> int:
         nthread=args.threads, stop_freq=args.stop_freq,
     )  # fmt: skip
     check_out(args.out, "file")
+    check_shipped_out(args, PhasesArgs.out)
     policy = load_run_policy(args.policy)
     est, tr = measure_phases(policy, cfg, progress=True)
     regen = (
@@ -109,7 +126,7 @@ class PosesArgs:
     """Record the pose library of the running policy (stepping in place, slow walking) for the
     standing task's resets."""
 
-    policy: str = "policies/run"
+    policy: str = SHIPPED_POLICY
     """Running policy: a folder (policy.pt + meta.json) or a checkpoint .pt."""
     out: str = "policies/poses.npz"
     """Output .npz (qpos, qvel, phase, command, ratio, freq)."""
@@ -142,6 +159,9 @@ def _poses(args: PosesArgs) -> int:
     from cassie_dash.learn.interface import policy_record
 
     check_out(args.out, "file")
+    check_shipped_out(
+        args, PosesArgs.out, "--dr (the shipped library is nominal)" if args.dr else ""
+    )
     check_threads(args.threads)
     cfg = PoseConfig(
         steps=args.steps, every=args.every, repeats=args.repeats, seed=args.seed,
