@@ -197,6 +197,40 @@ class FakeRay:
         return ref.value
 
 
+def test_a_chunk_ramps_over_its_ramp_fraction_and_is_measured_after_its_settle(
+    monkeypatch,
+) -> None:
+    """Each world's command ramps from 0 to its speed over round(settle * ramp_frac) steps,
+    the rollout lasts the longest settle + window, and the costs are taken over each world's
+    own [settle, settle + window)."""
+    from cassie_dash.analysis import search as S
+
+    seen: list[torch.Tensor] = []
+
+    class Recording(FakePolicy):
+        def act(self, obs: torch.Tensor) -> torch.Tensor:
+            seen.append(obs[:, 39].clone())  # obs[39] = speed command
+            return super().act(obs)
+
+    spy: dict = {}
+    real = S.window_costs
+
+    def window_spy(tr, settle, window, target):
+        spy.update(settle=settle.tolist(), window=window, steps=tr.base_pos.shape[0])
+        return real(tr, settle, window, target)
+
+    monkeypatch.setattr(S, "window_costs", window_spy)
+    cfg = SearchConfig(ramp_frac=0.25, window=6, threads=1)
+    speed, settle = np.array([2.0, 4.0]), np.array([8, 12])
+    S.chunk_costs(Recording(), speed, np.array([0.5, 0.6]), np.array([1.5, 1.6]), settle, cfg)
+    cmd = torch.stack(seen)
+    assert cmd.shape == (12 + 6, 2)
+    for w, ramp in ((0, 2), (1, 3)):
+        want = [speed[w] * min(1.0, (k + 1) / ramp) for k in range(18)]
+        assert torch.allclose(cmd[:, w], torch.tensor(want, dtype=torch.float32)), w
+    assert spy == {"settle": [8, 12], "window": 6, "steps": 18}
+
+
 def test_search_on_ray_matches_the_local_search(tmp_path, monkeypatch) -> None:
     """--ray-address runs the same chunks as Ray tasks (one per chunk, `--threads` CPUs each)."""
     argv = ["--quick", "--threads", "1"]
@@ -229,6 +263,12 @@ def test_search_quick_cli_writes_the_four_outputs(tmp_path, capsys) -> None:
     assert all(r["fell"] == "0" for r in top)
     sched = Polynomial.load(out / "schedule.json")
     assert list(sched.ratio_coef) == pytest.approx(info["ratio_coef"])
+    # oracle: a least-squares fit through two speeds' top 5 passes through their means
+    for v in (2.0, 4.0):
+        rows = [r for r in top if float(r["speed"]) == v]
+        r, f = sched(torch.tensor([v]))
+        assert float(r) == pytest.approx(np.mean([float(x["ratio"]) for x in rows]), abs=1e-5)
+        assert float(f) == pytest.approx(np.mean([float(x["freq"]) for x in rows]), abs=1e-5)
     assert info["paths"]["schedule"] == str(out / "schedule.json")
     table = resolve(str(out / "table.json"))  # per-speed means of the top 5
     for v in (2.0, 4.0):
