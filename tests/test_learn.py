@@ -239,6 +239,19 @@ def test_train_checkpoint_resume(tmp_path: Path) -> None:
         Runner(ReachEnv(), ppo, train_cfg(tmp_path, per_it)).learn()
 
 
+def test_the_mirror_loss_enters_the_ppo_loss_with_its_weight(tmp_path: Path) -> None:
+    """rsl-rl adds `mirror_loss_coeff * loss` when `use_mirror_loss`: the hook carries the
+    configured weight; weight 0 attaches no hook."""
+    for coef in (0.0, 0.5):
+        ppo = small_ppo(mirror_coef=coef)
+        runner = Runner(ReachEnv(), ppo, train_cfg(tmp_path / str(coef), 64))
+        hook = runner.alg.symmetry
+        if coef == 0.0:
+            assert hook is None
+        else:
+            assert hook.use_mirror_loss and hook.mirror_loss_coeff == coef
+
+
 def test_corrupt_checkpoint_is_a_clear_error(tmp_path: Path) -> None:
     ppo = small_ppo()
     runner = Runner(ReachEnv(), ppo, train_cfg(tmp_path / "run", 8 * ppo.num_steps_per_env))

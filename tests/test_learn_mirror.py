@@ -93,3 +93,29 @@ def test_hook_reuses_ppo_mean_and_matches_function() -> None:
     direct = mirror_loss(actor, obs, masks, state, mirror_obs, mirror_actions)
     torch.testing.assert_close(via_hook, direct)
     assert via_hook.requires_grad
+
+
+class EquivariantStub:
+    """An 'actor' whose actions are the observation's (x, y), or (x, x): the first is mirror
+    equivariant under [x, y, ...] -> [x, -y, ...] and (ax, ay) -> (ax, -ay), the second not."""
+
+    obs_groups = ["policy"]
+
+    def __init__(self, equivariant: bool) -> None:
+        self.equivariant = equivariant
+
+    def __call__(self, obs: TensorDict, masks=None, hidden_state=None) -> torch.Tensor:
+        x = obs["policy"]
+        return x[..., :2] if self.equivariant else x[..., [0, 0]]
+
+
+def test_mirror_loss_by_hand_on_a_stub_actor() -> None:
+    """Oracle: 0 for an equivariant map, and (x - (-x))^2 / 2 = 2 x^2 averaged for (x, x),
+    whose second action is mirror-even but mirrored as odd (each mirror matters: the one of
+    the observations, the one of the actions)."""
+    obs, masks, state = make_batch(3)
+    args = (masks, state, mirror_obs, mirror_actions)
+    assert mirror_loss(EquivariantStub(True), obs, *args).item() == pytest.approx(0.0, abs=1e-12)
+    x = obs["policy"][..., 0]
+    want = (2.0 * x.square()).mean().item()
+    assert mirror_loss(EquivariantStub(False), obs, *args).item() == pytest.approx(want, rel=1e-6)
