@@ -1,0 +1,96 @@
+"""`evaluate_run`'s table against a plain per-world recomputation from the same rollout."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+import torch
+
+from cassie_dash.analysis import evaluate as E
+from cassie_dash.analysis.rollout import cost_of_transport
+from cassie_dash.gait import clock
+from cassie_dash.gait.schedule import HandTuned
+from cassie_dash.learn.policy import Policy
+from cassie_dash.tasks.run import RunTaskConfig
+
+SHIPPED = Path(__file__).resolve().parents[1] / "policies" / "run"
+
+
+class KickSome:
+    """The shipped running policy, with every third world kicked off balance after 0.5 s:
+    each group has worlds that run and a world that falls."""
+
+    def __init__(self) -> None:
+        self.policy = Policy.load(SHIPPED)
+        self.meta = self.policy.meta
+        self.k = 0
+
+    def __getattr__(self, name: str):
+        return getattr(self.policy, name)
+
+    def reset(self, mask=None) -> None:
+        self.policy.reset(mask)
+        self.k = 0
+
+    def act(self, obs: torch.Tensor) -> torch.Tensor:
+        a = self.policy.act(obs)
+        if self.k >= 20:
+            a[2::3] = 2.0
+        self.k += 1
+        return a
+
+
+def test_the_table_matches_a_plain_recomputation(monkeypatch) -> None:
+    speeds, episodes, seconds, settle, delta = [1.0, 2.0], 3, 2.0, 0.5, 0.05
+    seen = {}
+    real = E.rollout
+
+    def spy(policy, env, cmd, ratio, freq, steps, **kw):
+        seen.update(cmd=cmd.clone(), ratio=ratio.clone(), freq=freq.clone())
+        seen["trace"] = real(policy, env, cmd, ratio, freq, steps, **kw)
+        return seen["trace"]
+
+    monkeypatch.setattr(E, "rollout", spy)
+    rows = E.evaluate_run(
+        KickSome(), speeds, seconds=seconds, settle_s=settle, ramp_s=0.5, episodes=episodes,
+        ratio_delta=delta, physics_dt=0.0025, nthread=1,
+    )  # fmt: skip
+    tr, dt = seen["trace"], 0.025
+    start, steps = round(settle / dt), round(seconds / dt)
+    lo, hi = RunTaskConfig().ratio_range
+    assert [r.command for r in rows] == speeds
+    for i, v in enumerate(speeds):
+        ratio = min(max(float(HandTuned()(torch.tensor([v]))[0]) + delta, lo), hi)
+        world_speeds, cots, agree = [], [], []
+        for w in range(i * episodes, (i + 1) * episodes):
+            assert float(seen["cmd"][w]) == v
+            assert float(seen["ratio"][w]) == pytest.approx(ratio)
+            up = [t for t in range(start, steps) if bool(tr.alive[t, w])]
+            if up:
+                world_speeds.append(sum(float(tr.base_vel[t, w, 0]) for t in up) / len(up))
+            if not bool(tr.fell[w]):
+                cots.append(float(cost_of_transport(tr, start)[w]))
+            hits = 0
+            for t in range(start, steps):
+                for foot, shift in ((0, 0.0), (1, 0.5)):
+                    phi = torch.tensor([(float(tr.phase[t, w]) + shift) % 1.0])
+                    stance = 1.0 - float(clock.swing_indicator(phi, torch.tensor([ratio])))
+                    loaded = float(tr.foot_force[t, w, foot, 2]) > 30.0
+                    hits += (stance > 0.5) == loaded
+            agree.append(hits / (2 * (steps - start)))
+        r = rows[i]
+        mean_speed = sum(world_speeds) / len(world_speeds)
+        assert r.mean_speed == pytest.approx(mean_speed, abs=1e-5)
+        assert r.error == pytest.approx(abs(mean_speed - v), abs=1e-5)
+        fell = [bool(tr.fell[w]) for w in range(i * episodes, (i + 1) * episodes)]
+        assert r.fell_fraction == pytest.approx(sum(fell) / episodes)
+        finite = [c for c in cots if math.isfinite(c)]
+        if finite:
+            assert r.cot == pytest.approx(sum(finite) / len(finite), rel=1e-5)
+        else:
+            assert math.isnan(r.cot)
+        assert r.clock_agreement == pytest.approx(sum(agree) / episodes, abs=1e-6)
+    seen["fell"] = tr.fell.tolist()
+    assert any(seen["fell"]) and not all(seen["fell"])  # both kinds of world were measured
