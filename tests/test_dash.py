@@ -17,7 +17,7 @@ from cassie_dash.dash.controller import (
     DashConfig,
     DashController,
 )
-from cassie_dash.dash.trials import summarize
+from cassie_dash.dash.trials import splits_of, summarize
 from cassie_dash.gait.schedule import HandTuned
 from cassie_dash.model.geometry import FOOT_REACH
 
@@ -280,3 +280,33 @@ def test_race_time_out_fires_at_the_limit() -> None:
     k_limit = round((cfg.stand_s + cfg.race_limit_s) / DT)
     assert k_limit <= env.k <= k_limit + 2
     assert env.k < DashController(FakeEnv(1), FakePolicy(0), FakePolicy(0), PHASES, cfg).max_steps()
+
+
+def test_summary_means_are_over_their_own_trials() -> None:
+    """time_s / avg_speed average the successful dashes; finish_time_s, cruise_speed and
+    start_loss_s every dash that reached the line, one that fell after it included; a dash
+    that fell before the line is in neither."""
+    speeds = [2.0, 1.0, 2.0]
+    probe = DashController(
+        FakeEnv(3), FakePolicy(1.0), FakePolicy(0.0), PHASES, CFG,
+        place_start=lambda e, x: e.place(x), speeds=speeds,
+    ).run()  # fmt: skip
+    after = round((CFG.stand_s + float(probe.finish_time[1])) / DT) + 2  # world 1 past the line
+    env = FakeEnv(3, fall_at={1: after, 2: round(CFG.stand_s / DT) + 3})
+    out = DashController(
+        env, FakePolicy(1.0), FakePolicy(0.0), PHASES, CFG,
+        place_start=lambda e, x: e.place(x), speeds=speeds,
+    ).run()  # fmt: skip
+    assert out.success.tolist() == [True, False, False]
+    reached = torch.isfinite(out.finish_time)
+    assert reached.tolist() == [True, True, False]
+    s = summarize(out)
+    t = out.finish_time
+    assert s["time_s"] == pytest.approx(float(t[0]))
+    assert s["avg_speed"] == pytest.approx(CFG.distance / float(t[0]))
+    assert s["finish_time_s"] == pytest.approx(float(t[:2].mean())) and s["n_finished"] == 2
+    assert float(t[1]) > float(t[0]) + 0.1  # the slower world moves the means
+    sp = splits_of(out)
+    assert s["cruise_speed"] == pytest.approx(float(sp.cruise_speed[:2].mean()))
+    assert s["start_loss_s"] == pytest.approx(float(sp.start_loss[:2].mean()))
+    assert abs(float(sp.cruise_speed[0]) - float(sp.cruise_speed[1])) > 0.5

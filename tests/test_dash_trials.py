@@ -53,6 +53,10 @@ def test_stop_pairs_counts_each_trial_once() -> None:
     assert (r["both"], r["a_only"], r["b_only"], r["neither"]) == (2, 1, 1, 1)
     r = rows[("apex", "apex-neg")]
     assert (r["both"], r["a_only"], r["b_only"], r["neither"]) == (1, 2, 0, 2)
+    # exact McNemar on the discordant pairs: 2 vs 0 of 2 -> 2 * (1/2)^2; 1 vs 1 -> 1
+    assert r["p_mcnemar"] == pytest.approx(0.5)
+    assert rows[("immediate", "apex")]["p_mcnemar"] == pytest.approx(1.0)
+    assert rows[("immediate", "apex-neg")]["p_mcnemar"] == pytest.approx(0.5)  # 2 vs 0 again
     assert all(r["both"] + r["a_only"] + r["b_only"] + r["neither"] == 5 for r in rows.values())
     with pytest.raises(ValueError, match="stop_study batch"):
         stop_pairs(out, 3)
