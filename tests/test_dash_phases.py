@@ -103,3 +103,80 @@ def test_stop_clock_phases_take_the_apexes_from_the_stop_rollout(monkeypatch) ->
     assert np.allclose(shift, 0.9, atol=0.01)
     assert tr_stop.stop is not None and stop.meta["stop_gait"]["freq"] == 2.5
     assert plain.stop_ratio is None and stop.stop_ratio == 0.4
+
+
+def test_the_stepping_rollout_runs_at_the_given_clock_and_skips_the_settle(monkeypatch) -> None:
+    """_step_in_place: the clock at `freq` (the schedule's 0 m/s one without), commands 0 m/s,
+    and the estimate sees no step of the settle."""
+    import torch
+
+    from cassie_dash.analysis import rollout as R
+    from cassie_dash.dash import phases as P
+    from cassie_dash.gait.schedule import HandTuned
+    from cassie_dash.learn.policy import Policy, PolicyNet
+
+    torch.manual_seed(0)
+    policy = Policy(PolicyNet(40, 10, rnn_hidden_dim=8, hidden_dims=(8,)))
+    seen: dict = {}
+    real = R.rollout
+
+    def spy(policy, env, speed, ratio, freq, steps, **kw):
+        seen.update(speed=speed.clone(), freq=freq.clone(), steps=steps)
+        seen["trace"] = real(policy, env, speed, ratio, freq, steps, **kw)
+        return seen["trace"]
+
+    class Done(Exception):
+        pass
+
+    def estimate(phase, grf, foot_z, valid, ratio, *args):
+        seen["valid"] = valid
+        raise Done
+
+    monkeypatch.setattr(R, "rollout", spy)
+    monkeypatch.setattr(P, "estimate_phases", estimate)
+    cfg = P.PhaseConfig(steps=30, settle_steps=10, worlds=2, nthread=1)
+    for freq, want in ((2.5, 2.5), (None, float(HandTuned()(torch.zeros(1))[1]))):
+        with pytest.raises(Done):
+            P._step_in_place(policy, cfg, freq, False)
+        assert torch.allclose(seen["freq"], torch.full((2,), want))
+        assert not seen["speed"].any() and seen["steps"] == 30
+        alive = seen["trace"].alive.numpy()
+        assert not seen["valid"][:10].any() and (seen["valid"][10:] == alive[10:]).all()
+
+
+def test_the_apex_is_refined_between_samples() -> None:
+    """A parabolic swing sampled 0.04 cycle apart, its top 0.01 off every sample: the apex
+    comes back exactly (the three-point parabola through the highest samples)."""
+    from cassie_dash.dash.phases import swing_apexes
+
+    ph = np.arange(0.51, 1.0, 0.04)[:, None]  # 0.51 ... 0.99, top at 0.80
+    z = 0.1 - (ph - 0.80) ** 2
+    swinging = (ph > 0.6) & (ph < 0.95)
+    apex = swing_apexes(ph, z, swinging, np.ones_like(swinging), min_steps=2)
+    assert apex.shape == (1,) and apex[0] == pytest.approx(0.80, abs=1e-9)
+
+
+def test_crossings_need_loaded_feet_and_the_clock_fallback_uses_the_swing_window() -> None:
+    """A GRF crossing between two unloaded feet is no start phase; with feet that never unload
+    the apexes come from the clock's swing window [1 - ratio, 1), not from a taller bump of the
+    foot height elsewhere in the cycle."""
+    from cassie_dash.dash.phases import grf_crossings
+
+    steps = 400
+    ph = np.remainder(np.arange(steps) * 0.0125, 1.0)[:, None]
+    wave = np.sin(2 * np.pi * ph)
+    valid = np.ones((steps, 1), dtype=bool)
+    for base, found in ((100.0, True), (10.0, False)):
+        grf = np.stack([base + 5 * wave, base - 5 * wave], axis=-1)
+        left, right = grf_crossings(ph, grf, valid, min_force=30.0)
+        assert (left.size > 0 and right.size > 0) == found
+    grf = np.stack([100 + 50 * wave, 100 - 50 * wave], axis=-1)  # always loaded
+    feet = np.stack([ph, np.remainder(ph + 0.5, 1.0)], axis=-1)
+
+    def bump(center: float, height: float) -> np.ndarray:  # a swing-height bump per foot phase
+        return height * np.exp(-(((feet - center + 0.5) % 1.0 - 0.5) ** 2) / 0.002)
+
+    z = bump(0.85, 0.1) + bump(0.45, 0.2)
+    est = estimate_phases(ph, grf, z, valid, ratio=0.3)
+    assert est.swing_source == "clock"
+    assert np.allclose(est.apex_phase, 0.85, atol=0.01)
