@@ -20,6 +20,29 @@ def test_hand_tuned_values() -> None:
     assert torch.allclose(freq, torch.tensor(exp_f))
 
 
+def test_swing_height_target_values() -> None:
+    from cassie_dash.gait.schedule import swing_height
+
+    v = torch.tensor([0.0, 1.0, 2.0, 2.5, 3.0, 5.0])
+    assert torch.allclose(swing_height(v), torch.tensor([0.1, 0.1, 0.2, 0.25, 0.3, 0.3]))
+
+
+def test_clock_features_are_sin_then_cos() -> None:
+    f = clock.clock_features(torch.tensor([0.0, 0.25, 0.5]))
+    assert torch.allclose(f, torch.tensor([[0.0, 1.0], [1.0, 0.0], [0.0, -1.0]]), atol=1e-6)
+
+
+@pytest.mark.parametrize("kappa", [25.0, 100.0, 400.0])
+def test_swing_edges_have_the_von_mises_width(kappa: float) -> None:
+    """At the swing's start the indicator is 1/2; one angular std (1 / sqrt(kappa) rad) into
+    the swing it is the logistic's value there, 1 / (1 + exp(-pi / sqrt(3))) = 0.860."""
+    ratio, std = torch.tensor(0.4), 1.0 / kappa**0.5 / (2 * torch.pi)
+    at = torch.tensor([0.6, 0.6 + std, 0.6 - std])
+    got = clock.swing_indicator(at, ratio, kappa)
+    want = 1.0 / (1.0 + torch.exp(torch.tensor(-torch.pi / 3**0.5)))
+    assert torch.allclose(got, torch.stack([torch.tensor(0.5), want, 1 - want]), atol=1e-4)
+
+
 def test_swing_indicator_matches_plain_loop() -> None:
     """Oracle: the batched indicator equals the piecewise definition away from the edges."""
     phi = torch.rand(2000, generator=torch.Generator().manual_seed(0))
