@@ -248,6 +248,40 @@ def test_held_within_windows() -> None:
     assert first.tolist() == [0, 5, -1, -1]
 
 
+def test_static_means_both_feet_planted_slow_and_up() -> None:
+    from cassie_dash.analysis.stand_eval import StandCriteria, static_now
+
+    from .helpers import constructed_state
+
+    crit = StandCriteria()
+    cases = [  # (foot loads, pelvis speed, alive) -> static
+        ((150.0, 150.0), 0.0, True, True),
+        ((150.0, 5.0), 0.0, True, False),  # one foot in the air
+        ((5.0, 150.0), 0.0, True, False),
+        ((150.0, 150.0), 0.2, True, False),  # drifting
+        ((150.0, 150.0), 0.0, False, False),  # fallen
+    ]
+    for force, vx, up, want in cases:
+        st = constructed_state(foot_force=force, vx=vx)
+        assert bool(static_now(st, torch.tensor([up]), crit)) == want, (force, vx, up)
+
+
+def test_apex_starts_come_from_each_foots_apex_on_the_left_clock() -> None:
+    """The library's phase is the left foot's clock; the right foot is at its own apex phase
+    a when the left clock reads a - 0.5. Apex starts are drawn within 0.03 of those only."""
+    from cassie_dash.analysis.stand_eval import left_clock_apexes, select_starts
+
+    assert left_clock_apexes((0.8, 0.3)) == pytest.approx((0.8, 0.8))
+    assert left_clock_apexes((0.1, 0.9)) == pytest.approx((0.1, 0.4))
+    phase = torch.linspace(0.0, 1.0, 201)[:-1]
+    lib = {"qpos": torch.zeros(200, 35), "phase": phase}
+    apex, rand = select_starts(lib, (0.2, 0.7), 400, torch.Generator().manual_seed(0))
+    d = torch.stack([(phase[apex] - a + 0.5) % 1.0 - 0.5 for a in (0.2, 0.7)]).abs()
+    assert (d.min(0).values < 0.03).all()
+    assert (d[0] < 0.03).any() and (d[1] < 0.03).any()  # both feet's apexes drawn
+    assert rand.numel() == 400 and ((phase[rand] - 0.45).abs() < 0.05).any()
+
+
 @pytest.mark.parametrize("backend", ["cpu", "warp"])
 def test_train_run_stops_at_its_time_budget_and_resumes(tmp_path, capsys, backend: str) -> None:
     """`train run --max-seconds` (a GPU lease's budget) stops at an iteration boundary, saves

@@ -82,10 +82,7 @@ def run_stand_trials(
             obs = obs["policy"]
         alive &= ~extras["terminated"]
         up_steps += alive.float()
-        st = env._state
-        planted = (st.foot_force[..., 2] > crit.min_force).all(-1)
-        still = st.base_vel_h.norm(dim=-1) < crit.max_speed
-        static[t] = planted & still & alive
+        static[t] = static_now(env._state, alive, crit)
     dt = env.policy_dt
     reach_steps = round(crit.reach_s / dt)
     hold_steps = round(crit.hold_s / dt)
@@ -96,6 +93,19 @@ def run_stand_trials(
         "held": held & alive,
         "up_s": up_steps * dt,
     }
+
+
+def static_now(st: Any, alive: torch.Tensor, crit: StandCriteria) -> torch.Tensor:
+    """(N,) standing still at this step: both feet loaded, the pelvis slow, not fallen."""
+    planted = (st.foot_force[..., 2] > crit.min_force).all(-1)
+    still = st.base_vel_h.norm(dim=-1) < crit.max_speed
+    return planted & still & alive
+
+
+def left_clock_apexes(apex_phase: tuple[float, float]) -> tuple[float, float]:
+    """The left foot's clock phases at each foot's apex: a pose library records the left clock,
+    and the phases file gives each foot's apex in that foot's own clock (right = left + 0.5)."""
+    return apex_phase[0], (apex_phase[1] - 0.5) % 1.0
 
 
 def held_within(

@@ -167,7 +167,12 @@ def stand_eval(args: EvalStandArgs) -> dict:
 
     import torch
 
-    from cassie_dash.analysis.stand_eval import StandCriteria, run_stand_trials, select_starts
+    from cassie_dash.analysis.stand_eval import (
+        StandCriteria,
+        left_clock_apexes,
+        run_stand_trials,
+        select_starts,
+    )
     from cassie_dash.dash.phases import GaitPhases
     from cassie_dash.learn.policy import Policy
     from cassie_dash.model.constants import NOMINAL_QPOS
@@ -191,9 +196,7 @@ def stand_eval(args: EvalStandArgs) -> dict:
                 f"{args.library} records no clock phase per state, so no apex starts can be "
                 "drawn (--phases none: random starts only)"
             )
-        # apex phases are per foot in the foot's own clock; the library stores the left clock
-        ph = GaitPhases.load(args.phases)
-        apex = (ph.apex_phase[0], (ph.apex_phase[1] - 0.5) % 1.0)
+        apex = left_clock_apexes(GaitPhases.load(args.phases).apex_phase)
     g = torch.Generator().manual_seed(args.seed)
     apex_idx, rand_idx = select_starts(lib, apex, args.trials, g)
     idx = torch.cat([apex_idx, rand_idx])
