@@ -205,3 +205,76 @@ def test_mechanics_bad_schedule_exits_2(tmp_path, capsys, monkeypatch) -> None:
     (tmp_path / "f").write_text("x")
     assert mechanics_main(["--quick", "--out", str(tmp_path / "f")], policy=FakePolicy()) == 2
     assert "exists and is not a folder" in capsys.readouterr().err
+
+
+def test_the_policy_acts_at_40_hz_while_forces_are_recorded_hold_times_faster() -> None:
+    from cassie_dash.analysis.mechanics import HoldPolicy
+
+    class Counting:
+        def __init__(self) -> None:
+            self.calls = 0
+
+        def reset(self, mask=None) -> None:
+            pass
+
+        def act(self, obs: torch.Tensor) -> torch.Tensor:
+            self.calls += 1
+            return torch.full((obs.shape[0], 10), float(self.calls))
+
+    inner = Counting()
+    held = HoldPolicy(inner, hold=5)
+    actions = [float(held.act(torch.zeros(2, 40))[0, 0]) for _ in range(12)]
+    assert inner.calls == 3 and actions == [1.0] * 5 + [2.0] * 5 + [3.0] * 2
+    held.reset()
+    assert float(held.act(torch.zeros(2, 40))[0, 0]) == 4.0  # a reset acts afresh
+
+
+def test_a_chunk_ramps_and_is_measured_in_records_of_the_held_policy(monkeypatch) -> None:
+    """chunk_mechanics with hold h = 2: (settle + window) * h records, the command ramps over
+    ramp * h records, the metrics start after settle * h records (not settle)."""
+    from cassie_dash.analysis import mechanics as M
+
+    seen: dict = {}
+    real_rollout, real_metrics = M.rollout, M.trace_metrics
+
+    def rollout_spy(policy, env, speed, ratio, freq, steps, speed_fn=None, **kw):
+        seen["steps"] = steps
+        seen["cmd"] = [float(speed_fn(t)[0]) for t in range(steps)]
+        return real_rollout(policy, env, speed, ratio, freq, steps, speed_fn=speed_fn, **kw)
+
+    def metrics_spy(tr, start, cfg):
+        seen["start"] = start
+        return real_metrics(tr, start, cfg)
+
+    monkeypatch.setattr(M, "rollout", rollout_spy)
+    monkeypatch.setattr(M, "trace_metrics", metrics_spy)
+    cfg = M.MechanicsConfig.quick(hold=2, settle=4, ramp=3, window=6, threads=1)
+    one = np.array([2.0])
+    M.chunk_mechanics(FakePolicy(), one, np.array([0.5]), np.array([1.5]), cfg)
+    assert seen["steps"] == (4 + 6) * 2 and seen["start"] == 4 * 2
+    assert seen["cmd"][:6] == pytest.approx([2.0 * (t + 1) / 6 for t in range(6)])
+    assert seen["cmd"][6:] == pytest.approx([2.0] * (20 - 6))
+
+
+def test_strides_are_counted_from_the_measurement_start(monkeypatch) -> None:
+    """trace_metrics passes the window's first record to the stride metrics."""
+    from cassie_dash.analysis import mechanics as M
+    from cassie_dash.analysis.rollout import Trace
+
+    fz, x = synthetic_gait(400)
+    t, n = fz.shape[0], 1
+    zeros = torch.zeros(t, n)
+    foot_pos = torch.zeros(t, n, 2, 3)
+    foot_pos[:, 0, :, 0] = torch.from_numpy(x).float()
+    force = torch.zeros(t, n, 2, 3)
+    force[:, 0, :, 2] = torch.from_numpy(fz).float()
+    tr = Trace(
+        base_pos=torch.zeros(t, n, 3), base_vel=torch.zeros(t, n, 3), foot_pos=foot_pos,
+        foot_force=force, torque=torch.zeros(t, n, 10), motor_vel=torch.zeros(t, n, 10),
+        action=torch.zeros(t, n, 10), phase=zeros, speed_cmd=zeros,
+        alive=torch.ones(t, n, dtype=torch.bool), fell=torch.zeros(n, dtype=torch.bool), dt=DT,
+    )  # fmt: skip
+    cfg = M.MechanicsConfig.quick()
+    late = M.trace_metrics(tr, 200, cfg)
+    assert late["n_strides"][0] == metrics_of(fz, x, start=200)["n_strides"]
+    assert late["n_strides"][0] < M.trace_metrics(tr, 0, cfg)["n_strides"][0]
