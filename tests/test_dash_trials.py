@@ -178,3 +178,24 @@ def test_speed_study_rows_on_a_scripted_dash(monkeypatch, tmp_path) -> None:
     assert (tmp_path / "s.csv").read_text().splitlines()[0].startswith("speed,trials,finished")
     with pytest.raises(ValueError, match="at least one"):
         T.speed_study(FakePolicy(1.0), FakePolicy(0.0), PHASES, [], CFG)
+
+
+def test_cruise_speed_is_the_second_halfs_and_the_start_loss_the_rest() -> None:
+    """A scripted pelvis at 2 m/s to 40 m, then 4 m/s to the line at 100 m (x from -0.2 m, the
+    signal at t = 1 s): cruising 4 m/s over 50-100 m, and the race time less 100.2 m at 4 m/s
+    is what the start cost."""
+    from types import SimpleNamespace
+
+    from cassie_dash.dash.splits import dash_splits
+
+    dt, t0, x0 = 0.025, 1.0, -0.2
+    time = torch.arange(1, 2001) * dt
+    t = (time - t0).clamp(min=0.0)
+    t_fast = (40.0 - x0) / 2.0  # when the pelvis reaches 40 m
+    x = torch.where(t < t_fast, x0 + 2.0 * t, 40.0 + 4.0 * (t - t_fast)).double()
+    sp = dash_splits(SimpleNamespace(time=time.double(), x=x[:, None]), torch.tensor([t0]), 100.0)
+    race = t_fast + 60.0 / 4.0
+    assert float(sp.times[0, -1]) == pytest.approx(race, abs=1e-6)
+    assert float(sp.cruise_speed[0]) == pytest.approx(4.0, abs=1e-6)
+    assert float(sp.start_loss[0]) == pytest.approx(race - 100.2 / 4.0, abs=1e-6)
+    assert float(sp.times[0, 1]) == pytest.approx((20.0 - x0) / 2.0, abs=1e-6)  # the 20 m mark
