@@ -271,6 +271,13 @@ def test_corrupt_checkpoint_is_a_clear_error(tmp_path: Path) -> None:
     torch.save({"format": "cassie_dash.checkpoint/1"}, tmp_path / "partial.pt")
     with pytest.raises(ValueError, match="missing keys"):
         load_checkpoint(tmp_path / "partial.pt")
+    other = torch.load(path, weights_only=True) | {"format": "someone_else/7"}
+    torch.save(other, tmp_path / "other.pt")
+    with pytest.raises(ValueError, match="has format 'someone_else/7', want 'cassie_dash"):
+        load_checkpoint(tmp_path / "other.pt")
+    torch.save([1, 2], tmp_path / "list.pt")
+    with pytest.raises(ValueError, match="does not hold a dict"):
+        load_checkpoint(tmp_path / "list.pt")
 
 
 def test_sigterm_saves_and_exits(tmp_path: Path) -> None:
