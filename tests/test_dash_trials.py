@@ -199,3 +199,29 @@ def test_cruise_speed_is_the_second_halfs_and_the_start_loss_the_rest() -> None:
     assert float(sp.cruise_speed[0]) == pytest.approx(4.0, abs=1e-6)
     assert float(sp.start_loss[0]) == pytest.approx(race - 100.2 / 4.0, abs=1e-6)
     assert float(sp.times[0, 1]) == pytest.approx((20.0 - x0) / 2.0, abs=1e-6)  # the 20 m mark
+
+
+def test_stop_study_rows_count_finishes_and_failures_after_the_line(monkeypatch) -> None:
+    """Per strategy: trials, how many reached the line, successes (Wilson interval) and the
+    failures that came after the line (the stop's own), on a scripted outcome of 3 x 4."""
+    from cassie_dash.dash import studies as S
+    from cassie_dash.dash.outcome import DashOutcome
+
+    ok = torch.tensor([[1, 1, 0, 0], [1, 1, 1, 0], [1, 1, 1, 1]], dtype=torch.bool).flatten()
+    finish = torch.tensor([[20, 20, 20, float("nan")], [20] * 3 + [float("nan")], [20] * 4])
+    n = ok.numel()
+    nan = torch.full((n,), float("nan"))
+    out = DashOutcome(
+        success=ok, finish_time=finish.flatten().float(), times=nan[:, None],
+        fell_stage=-torch.ones(n), fall=nan[:, None].expand(n, 2), reason=torch.zeros(n),
+        speed=torch.ones(n), strategy=torch.arange(3).repeat_interleave(4), distance=100.0,
+    )  # fmt: skip
+    monkeypatch.setattr(S, "run_trials", lambda *a, **k: (out, None))
+    rows, _, _ = S.stop_study(None, None, None, trials=4)
+    got = {
+        r["stop"]: (r["trials"], r["finished"], r["success"], r["failed_after_finish"])
+        for r in rows
+    }
+    assert got == {"immediate": (4, 3, 2, 1), "apex": (4, 3, 3, 0), "apex-neg": (4, 4, 4, 0)}
+    lo, hi = S.wilson(2, 4)
+    assert (rows[0]["rate"], rows[0]["ci_low"], rows[0]["ci_high"]) == (0.5, lo, hi)
