@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import csv
 import json
+import math
 import re
 import subprocess
 import sys
@@ -302,3 +304,9 @@ def test_train_run_stops_at_its_time_budget_and_resumes(tmp_path, capsys, backen
     done = first["samples"] + 4 * 24  # one more iteration of 4 worlds x 24 steps
     assert main([*argv, "--samples", str(done), "--resume", str(out / "latest.pt")]) == 0
     assert load_checkpoint(out / "latest.pt")["iteration"] == first["iteration"] + 1
+    if backend == "cpu":  # the running task's own columns reach metrics.csv
+        with open(out / "metrics.csv", newline="") as f:
+            last = list(csv.DictReader(f))[-1]
+        for col in ("speed_max", "curriculum_score", "diverged", "forward_speed"):
+            assert last[col] != "" and math.isfinite(float(last[col])), col
+        assert float(last["diverged"]) == 0.0

@@ -252,6 +252,23 @@ def test_the_mirror_loss_enters_the_ppo_loss_with_its_weight(tmp_path: Path) -> 
             assert hook.use_mirror_loss and hook.mirror_loss_coeff == coef
 
 
+def test_a_resume_rewrites_an_older_metrics_csv_under_todays_header(tmp_path: Path) -> None:
+    """A run folder from before a column was added: its rows keep their values, the new
+    columns come blank, and rows past the checkpoint's iteration are dropped."""
+    from cassie_dash.learn.metrics import CSV_COLUMNS, truncate_csv
+
+    path = tmp_path / "metrics.csv"
+    path.write_text("iteration,samples,mean_reward\n1,10,0.5\n2,20,0.75\n3,30,0.8\n")
+    truncate_csv(path, 2)
+    rows = read_csv(path)
+    assert tuple(rows[0]) == CSV_COLUMNS and len(rows) == 2
+    assert [(r["iteration"], r["samples"], r["mean_reward"]) for r in rows] == [
+        ("1", "10", "0.5"),
+        ("2", "20", "0.75"),
+    ]
+    assert rows[0]["curriculum_score"] == "" and rows[1]["diverged"] == ""
+
+
 def test_corrupt_checkpoint_is_a_clear_error(tmp_path: Path) -> None:
     ppo = small_ppo()
     runner = Runner(ReachEnv(), ppo, train_cfg(tmp_path / "run", 8 * ppo.num_steps_per_env))

@@ -46,6 +46,31 @@ def test_merge_continues_the_curve_where_each_run_started(tmp_path: Path) -> Non
     assert samples == [10, 20, 30, *(10 * i + 1 for i in range(4, 11))]  # the run's 4 and 5
 
 
+def test_a_run_with_newer_columns_extends_the_curve(tmp_path: Path) -> None:
+    """metrics.csv gained columns (appended last): the curve takes them, blank in its older
+    rows; a header that differs otherwise is refused."""
+    tool = load_tool()
+    curve, run, odd = tmp_path / "curve.csv", tmp_path / "run.csv", tmp_path / "odd.csv"
+    write_curve(curve, range(1, 4))
+    with run.open("w", newline="") as f:
+        csv.writer(f).writerows([["iteration", "samples", "diverged"], [4, 40, 0], [5, 50, 1]])
+    assert tool.merge(curve, [run]) == (2, 0)
+    with curve.open(newline="") as f:
+        rows = list(csv.reader(f))
+    assert rows[0] == ["iteration", "samples", "diverged"]
+    assert rows[1:] == [
+        ["1", "10", ""],
+        ["2", "20", ""],
+        ["3", "30", ""],
+        ["4", "40", "0"],
+        ["5", "50", "1"],
+    ]
+    with odd.open("w", newline="") as f:
+        csv.writer(f).writerows([["samples", "iteration"], [60, 6]])
+    with pytest.raises(ValueError, match="header differs"):
+        tool.merge(curve, [odd])
+
+
 def test_thin_keeps_every_nth_before_and_all_after(tmp_path: Path) -> None:
     tool = load_tool()
     curve = tmp_path / "curve.csv"

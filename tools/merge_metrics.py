@@ -6,8 +6,9 @@ Usage: python tools/merge_metrics.py CURVE RUN_METRICS [RUN_METRICS ...]
 Each RUN_METRICS continues the curve from the iteration before its first row, as the trainer
 continues it: a run resumed from an older checkpoint replaces the curve's rows past that point
 (a dropped branch, said with its count), so the curve is one line of training. The header
-must match; blank lines are skipped. The result is checked (iterations strictly increasing)
-and written atomically over CURVE.
+must match, or extend the curve's with columns appended last (metrics.csv gaining a column:
+the curve takes it, blank in its older rows); blank lines are skipped. The result is checked
+(iterations strictly increasing) and written atomically over CURVE.
 ``--thin`` keeps, of the rows before iteration BEFORE, only every EVERY-th iteration (and the
 last row before BEFORE), so a curve of every iteration stays a few MB.
 """
@@ -36,6 +37,10 @@ def merge(curve: Path, runs: list[Path]) -> tuple[int, int]:
     added = dropped = 0
     for run in runs:
         run_header, run_rows = read(run)
+        if run_header[: len(header)] == header and len(run_header) > len(header):
+            # a run with newer columns (appended last): the curve takes them, blank before
+            rows = [r + [""] * (len(run_header) - len(header)) for r in rows]
+            header = run_header
         if run_header != header:
             raise ValueError(f"{run}: header differs from {curve}'s")
         if not run_rows:

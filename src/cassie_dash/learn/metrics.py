@@ -15,10 +15,14 @@ from cassie_dash.io import atomic_write_text
 
 FALL_RATE_KEY = "/metrics/fall_rate"
 SPEED_ERROR_KEY = "/metrics/speed_error"
-EXTRA_KEYS = {  # env log keys copied into metrics.csv when the task reports them
+EXTRA_KEYS = {  # env log keys copied into metrics.csv when the task reports them (new ones last:
+    # a resume rewrites an older file under today's header, `truncate_csv`)
     "forward_speed": "/metrics/forward_speed",
     "speed_max": "/metrics/speed_max",
     "episode_speed_error": "/metrics/episode_speed_error",
+    "curriculum_score": "/metrics/curriculum_score",  # what promotes speed_max (RunTask)
+    "episode_settled_speed_error": "/metrics/episode_settled_speed_error",
+    "diverged": "/metrics/diverged",  # worlds flagged per step, mean over the iteration
 }
 
 CSV_COLUMNS = (

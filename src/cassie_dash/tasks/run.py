@@ -242,6 +242,7 @@ class RunTask(CassieEnv):
         log["/metrics/speed_error"] = err.mean()
         log["/metrics/forward_speed"] = st.base_vel_h[:, 0].mean()
         log["/metrics/speed_max"] = torch.tensor(self.speed_max)
+        log["/metrics/curriculum_score"] = torch.tensor(self.curriculum_score)
         log["/metrics/nonfinite_rewards"] = torch.tensor(float(self.manager.nonfinite_count))
 
     def task_state(self) -> dict:
@@ -282,4 +283,3 @@ class RunTask(CassieEnv):
             if self.curriculum_score > 0.8 and self.speed_max < c.speed_range[1]:
                 self.speed_max = min(self.speed_max + c.curriculum_step, c.speed_range[1])
                 self.curriculum_score = 0.0
-        log["/metrics/curriculum_score"] = torch.tensor(self.curriculum_score)
