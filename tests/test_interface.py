@@ -75,6 +75,17 @@ def test_a_policy_on_another_interface_is_refused() -> None:
     check_interface(custom, RunTaskConfig(model=ModelConfig(kp=KP)))  # its own: no complaint
 
 
+@pytest.mark.parametrize("field", ["kp", "kd", "neutral"])
+def test_every_field_of_the_pd_interface_is_checked(field: str) -> None:
+    """Damping and the zero-action targets are as much the policy's interface as the gains."""
+    value = {"kp": KP, "kd": tuple(float(k) * 2.0 for k in C.KD), "neutral": NEUTRAL}[field]
+    custom = StubPolicy(ModelConfig(**{field: value}))
+    assert trained_pd(custom)[field] == value
+    with pytest.raises(ValueError, match=f"trained with model.{field}="):
+        check_interface(custom, RunTaskConfig())
+    assert getattr(policy_model([custom]), field) == value
+
+
 def test_the_task_adds_actions_to_the_models_neutral_targets() -> None:
     """`--task.model.neutral` moves the PD targets at zero action (it was only the keyframe's
     ctrl: the task used the constant and dropped the flag without a word)."""

@@ -408,3 +408,53 @@ def test_foot_reach_is_the_built_foot_capsules_reach(model: mujoco.MjModel) -> N
         g = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, name)
         assert model.geom_type[g] == mujoco.mjtGeom.mjGEOM_CAPSULE
         assert pytest.approx(model.geom_size[g, 0] + model.geom_size[g, 1], abs=1e-6) == FOOT_REACH
+
+
+def test_mirrored_state_is_the_reflected_robot() -> None:
+    """Oracle for model.mirror: from an asymmetric, moving state (loops closed by the
+    simulation), the mirrored qpos / qvel put every body (achilles rods included) at the
+    reflection y -> -y of its counterpart, moving as the reflection does, loops still closed."""
+    import torch
+
+    from cassie_dash.model.mirror import mirror_qpos, mirror_qvel
+
+    m = load_model()
+    d = mujoco.MjData(m)
+    d.qpos[:] = C.NOMINAL_QPOS
+    offsets = np.array([0.1, -0.05, 0.2, -0.3, 0.1, 0.0, 0.05, -0.1, 0.2, -0.2])
+    for k in range(300):  # 0.15 s of an asymmetric swing, then read the state mid-motion
+        d.ctrl[:] = C.NEUTRAL + offsets * math.sin(0.02 * k)
+        mujoco.mj_step(m, d)
+    q, v = d.qpos.copy(), d.qvel.copy()
+    dm = mujoco.MjData(m)
+    dm.qpos[:] = mirror_qpos(torch.from_numpy(q)).numpy()
+    dm.qvel[:] = mirror_qvel(torch.from_numpy(v)).numpy()
+    mujoco.mj_forward(m, d)
+    mujoco.mj_forward(m, dm)
+
+    def twin(name: str) -> str:
+        if name.startswith("left-"):
+            return name.replace("left-", "right-")
+        return name.replace("right-", "left-")
+
+    lin, ang = np.array([1.0, -1.0, 1.0]), np.array([-1.0, 1.0, -1.0])
+    vel, vel_m = np.zeros(6), np.zeros(6)
+    for b in range(1, m.nbody):
+        name = m.body(b).name
+        other = m.body(twin(name)).id
+        assert dm.xpos[other] == pytest.approx(d.xpos[b] * lin, abs=1e-6), name
+        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, b, vel, 0)
+        mujoco.mj_objectVelocity(m, dm, mujoco.mjtObj.mjOBJ_BODY, other, vel_m, 0)
+        # at the body frame's origin (MuJoCo gives it at the centre of mass, which need not
+        # be mirror-symmetric, e.g. the pelvis's)
+        at_origin = vel[3:] + np.cross(vel[:3], d.xpos[b] - d.xipos[b])
+        at_origin_m = vel_m[3:] + np.cross(vel_m[:3], dm.xpos[other] - dm.xipos[other])
+        assert at_origin_m == pytest.approx(at_origin * lin, abs=1e-5), name
+        assert vel_m[:3] == pytest.approx(vel[:3] * ang, abs=1e-5), name
+
+    def loop_gaps(data: mujoco.MjData) -> np.ndarray:  # the closed loops' residuals (soft)
+        eq = data.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY
+        return np.sort(np.abs(data.efc_pos[eq]))
+
+    assert loop_gaps(dm) == pytest.approx(loop_gaps(d), abs=1e-6)  # as closed as the original
+    assert np.abs(v).max() > 0.1  # it was moving
