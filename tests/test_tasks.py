@@ -547,3 +547,61 @@ def test_curriculum_promotes_on_good_top_speed_episodes_only() -> None:
     env4 = RunTask(RunTaskConfig(num_envs=1, nthread=1, speed_range=(0.0, 1.6)))
     env4.load_task_state(state)
     assert env4.speed_max == 1.6
+
+
+def test_each_randomization_draw_spans_its_own_range() -> None:
+    """Every knob is drawn uniformly over its configured range (both ends reached, nothing
+    outside): the CoM offset on both sides of zero, each range its own field's."""
+    from cassie_dash.sim.randomize import sample_params
+
+    cfg = RandomizationConfig(
+        enabled=True, friction=(0.3, 0.4), mass=(0.5, 0.6), com=0.02, damping=(2.0, 2.5),
+        spring=(0.7, 0.75), kp=(1.2, 1.3), kd=(0.6, 0.7), efficiency=(0.8, 0.85),
+        contact_stiffness=(1.4, 1.5), delay=(0.001, 0.002),
+    )  # fmt: skip
+    p = sample_params(cfg, 4000, 26, 32, torch.Generator().manual_seed(0))
+    ranges = {
+        "friction_scale": cfg.friction, "mass_scale": cfg.mass, "com_offset": (-0.02, 0.02),
+        "damping_scale": cfg.damping, "spring_scale": cfg.spring, "kp_scale": cfg.kp,
+        "kd_scale": cfg.kd, "torque_efficiency": cfg.efficiency,
+        "contact_stiffness_scale": cfg.contact_stiffness, "delay_s": cfg.delay,
+    }  # fmt: skip
+    assert set(ranges) <= set(p)
+    for name, (lo, hi) in ranges.items():
+        x, tol = p[name], 0.02 * (hi - lo)
+        assert float(x.min()) >= lo and float(x.max()) <= hi, name
+        assert float(x.min()) < lo + tol and float(x.max()) > hi - tol, name
+
+
+def test_resets_draw_symmetric_start_noise_encoder_offsets_and_fresh_pushes() -> None:
+    """Hip and heading noise of the start and the encoder offsets are symmetric about zero
+    and within their bounds; the actor's motor positions carry the offsets (the critic's do
+    not); a reset restarts the world's push countdown; the critic's mass input is the
+    pelvis's."""
+    from cassie_dash.tasks.env import HIP_QPOS_IDX
+    from cassie_dash.tasks.push import PushConfig
+
+    n = 64
+    cfg = RunTaskConfig(
+        num_envs=n, nthread=1, seed=4, randomization=RandomizationConfig(enabled=True),
+        noise=NoiseConfig(enabled=False), push=PushConfig(speed=0.5, interval_s=(3.0, 3.0)),
+    )  # fmt: skip
+    env = RunTask(cfg)
+    qpos, _, yaw = env._perturbed_nominal(4000)
+    hips = list(HIP_QPOS_IDX)
+    dev = qpos[:, hips] - env.nominal_qpos[hips]
+    assert float(dev.abs().max()) <= 0.05 and float(dev.min()) < -0.045 and float(dev.max()) > 0.045
+    assert float(yaw.min()) < -0.09 and float(yaw.max()) > 0.09
+    off = env.encoder_offset
+    bound = cfg.randomization.encoder_offset
+    assert float(off.abs().max()) <= bound and float(off.min()) < -0.8 * bound
+    assert float(off.max()) > 0.8 * bound
+    o = env.get_observations()
+    actor_motor, clean_motor = o["policy"][:, 7:17], o["critic"][:, 7:17]
+    assert torch.allclose(actor_motor - clean_motor, off, atol=1e-6)
+    pelvis = env.sim.model.body("cassie-pelvis").id
+    assert torch.equal(env._param_obs()[:, 1], env.params["mass_scale"][:, pelvis])
+    env.pusher.countdown[:] = 1.0  # every world about to be kicked
+    env._reset(torch.tensor([3]))
+    assert float(env.pusher.countdown[3]) == pytest.approx(3.0 / env.policy_dt)
+    assert float(env.pusher.countdown[0]) == 1.0
