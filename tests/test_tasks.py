@@ -9,6 +9,7 @@ import pytest
 import torch
 
 from cassie_dash.gait import clock
+from cassie_dash.model.constants import NOMINAL_QPOS
 from cassie_dash.model.mirror import mirror_qpos, mirror_qvel
 from cassie_dash.sim.randomize import RandomizationConfig
 from cassie_dash.tasks import registry
@@ -605,3 +606,42 @@ def test_resets_draw_symmetric_start_noise_encoder_offsets_and_fresh_pushes() ->
     env._reset(torch.tensor([3]))
     assert float(env.pusher.countdown[3]) == pytest.approx(3.0 / env.policy_dt)
     assert float(env.pusher.countdown[0]) == 1.0
+
+
+def test_stand_starts_come_from_the_library_at_its_rate_with_its_velocities() -> None:
+    """A library start is that pose (moved to the origin) with its own velocities, drawn with
+    probability library_prob; the others are perturbed nominal stands at rest."""
+    from cassie_dash.tasks.stand import StandTask, StandTaskConfig
+
+    k = 5
+    q = torch.tensor(NOMINAL_QPOS, dtype=torch.float32).repeat(k, 1)
+    q[:, 0] = torch.arange(k, dtype=torch.float32) + 10.0  # far down the track
+    q[:, 9] += 0.01 * torch.arange(k)  # each pose its own hip pitch
+    v = torch.zeros(k, 32)
+    v[:, 0] = torch.arange(k, dtype=torch.float32) + 1.0  # and its own speed
+    lib = {"qpos": q, "qvel": v}
+    cfg = StandTaskConfig(num_envs=2, nthread=1, seed=1, library_prob=0.7, mirror_library=False)
+    env = StandTask(cfg, library=lib)
+    qpos, qvel = env._start_state(torch.arange(4000))
+    from_lib = qvel[:, 0] > 0.5
+    assert 0.67 < float(from_lib.float().mean()) < 0.73
+    j = (qvel[from_lib, 0] - 1.0).round().long()  # which pose each library start took
+    assert torch.allclose(qpos[from_lib, 2:], q[j, 2:]) and not qpos[from_lib, :2].any()
+    assert not qvel[~from_lib].any()
+    assert len(set(j.tolist())) == k
+
+
+def test_stand_reward_terms_use_the_configs_targets() -> None:
+    from cassie_dash.tasks.stand import StandTask, StandTaskConfig
+
+    from .helpers import constructed_state
+
+    cfg = StandTaskConfig(num_envs=1, nthread=1)
+    terms = StandTask(cfg).reward_terms()
+    st = constructed_state()
+    st.foot_pos[0, 0, 1], st.foot_pos[0, 1, 1] = cfg.stance_width / 2, -cfg.stance_width / 2
+    st.base_pos[0, 2] = cfg.height
+    assert float(terms["stance_width"](st)) == pytest.approx(0.0, abs=1e-6)
+    assert float(terms["height"](st)) == pytest.approx(0.0, abs=1e-6)
+    st.base_pos[0, 2] = cfg.height - 0.1
+    assert float(terms["height"](st)) == pytest.approx(0.1, abs=1e-6)
