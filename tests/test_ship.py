@@ -23,10 +23,23 @@ def checkpoints(tmp_path_factory) -> dict[str, Path]:
     return {task: root / task / "latest.pt" for task in ("run", "stand")}
 
 
-def test_ship_run_writes_a_loadable_folder_with_its_evaluation(checkpoints, tmp_path) -> None:
+def test_ship_run_writes_a_loadable_folder_with_its_evaluation(
+    checkpoints, tmp_path, monkeypatch
+) -> None:
+    from cassie_dash.analysis import evaluate as E
+
+    calls: list[dict] = []
+    real = E.evaluate_run
+
+    def spy(policy, speeds, **kw):
+        calls.append({"speeds": list(speeds), **kw})
+        return real(policy, speeds, **kw)
+
+    monkeypatch.setattr(E, "evaluate_run", spy)
     out = tmp_path / "run"
     argv = ["ship", "run", "--checkpoint", str(checkpoints["run"]), "--out", str(out)]
     assert main([*argv, "--eval-seconds", "4", "--speeds", "0,1"]) == 0
+    assert len(calls) == 1 and calls[0]["speeds"] == [0.0, 1.0] and calls[0]["seconds"] == 4.0
     for name in ("policy.pt", "policy.onnx", "meta.json", "metrics.csv", "checkpoint.pt"):
         assert (out / name).is_file(), name
     meta = json.loads((out / "meta.json").read_text())
