@@ -118,3 +118,38 @@ def test_action_bound_travels_with_the_policy(tmp_path: Path) -> None:
     torch.save(blob, out / "policy.pt")
     reloaded = Policy.load(out)
     torch.testing.assert_close(reloaded.act(obs), raw.clamp(-clip, clip), rtol=0, atol=0)
+
+
+@pytest.mark.parametrize("normalized", [False, True])
+def test_an_rsl_rl_actor_exports_and_reloads_with_its_own_actions(
+    tmp_path: Path, normalized: bool
+) -> None:
+    """Oracle: the exported policy (from_rsl_actor), and the folder it saves to, act as the
+    rsl-rl actor's mean does, step by step, with or without its observation normalizer."""
+    from rsl_rl.models import RNNModel
+    from tensordict import TensorDict
+
+    torch.manual_seed(0)
+    n, obs_dim = 3, 6
+    actor = RNNModel(
+        TensorDict({"policy": torch.zeros(n, obs_dim)}, batch_size=[n]), {"actor": ["policy"]},
+        "actor", 2, hidden_dims=[16], obs_normalization=normalized, rnn_hidden_dim=8,
+        distribution_cfg={"class_name": "rsl_rl.modules:GaussianDistribution", "init_std": 0.5},
+    )  # fmt: skip
+    g = torch.Generator().manual_seed(1)
+    xs = [3.0 * torch.randn(n, obs_dim, generator=g) + 1.0 for _ in range(8)]
+    if normalized:  # give the normalizer statistics that are not the identity
+        for x in xs:
+            actor.update_normalization(TensorDict({"policy": x}, batch_size=[n]))
+    actor.eval()
+    net = PolicyNet.from_rsl_actor(actor.state_dict(), "elu")
+    Policy(net).save(tmp_path / "p")
+    policies = [Policy(net), Policy.load(tmp_path / "p")]
+    for p in policies:
+        p.reset()
+    actor.reset()
+    with torch.no_grad():
+        for x in xs:
+            want = actor(TensorDict({"policy": x}, batch_size=[n]))
+            for p in policies:
+                torch.testing.assert_close(p.act(x), want, atol=1e-5, rtol=1e-5)
