@@ -645,3 +645,17 @@ def test_stand_reward_terms_use_the_configs_targets() -> None:
     assert float(terms["height"](st)) == pytest.approx(0.0, abs=1e-6)
     st.base_pos[0, 2] = cfg.height - 0.1
     assert float(terms["height"](st)) == pytest.approx(0.1, abs=1e-6)
+
+
+def test_sensor_noise_has_each_blocks_own_sigma() -> None:
+    """The actor's robot state less the critic's clean one: Gaussian per block with the
+    configured sigmas (the passive joints take the motors')."""
+    noise = NoiseConfig(orientation=0.01, gyro=0.02, motor_pos=0.04, motor_vel=0.08)
+    cfg = RunTaskConfig(num_envs=500, nthread=2, seed=0, noise=noise,
+                        randomization=RandomizationConfig(enabled=False))  # fmt: skip
+    o = RunTask(cfg).get_observations()
+    d = o["policy"][:, :35] - o["critic"][:, :35]
+    blocks = {(0, 4): 0.01, (4, 7): 0.02, (7, 17): 0.04, (17, 27): 0.08, (27, 31): 0.04}
+    blocks[(31, 35)] = 0.08
+    for (a, b), sigma in blocks.items():
+        assert float(d[:, a:b].std()) == pytest.approx(sigma, rel=0.1), (a, b)
