@@ -49,3 +49,18 @@ def constructed_state(
         swing=torch.tensor([swing]),
         diverged=torch.zeros(1, dtype=torch.bool),
     )
+
+
+def egl_renders() -> bool:
+    """Whether this machine can open a headless EGL context (the product's --video path)."""
+    import os
+    import subprocess
+    import sys
+
+    probe = (
+        "import mujoco; m = mujoco.MjModel.from_xml_string('<mujoco/>'); mujoco.Renderer(m, 16, 16)"
+    )
+    env = os.environ | {"MUJOCO_GL": "egl"}
+    return (
+        subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True).returncode == 0
+    )

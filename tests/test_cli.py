@@ -16,6 +16,8 @@ import torch
 from cassie_dash.cli import main
 from cassie_dash.learn.policy import Policy, PolicyNet
 
+from .helpers import egl_renders
+
 
 @pytest.fixture(scope="module")
 def random_policy(tmp_path_factory) -> str:
@@ -80,6 +82,57 @@ def test_eval_run_json(random_policy: str, capsys) -> None:
     for r in res["speeds"]:
         assert set(r) >= {"command", "mean_speed", "error", "fell_fraction"}
         assert 0.0 <= r["fell_fraction"] <= 1.0
+
+
+def test_eval_run_out_writes_the_table(random_policy: str, tmp_path, capsys) -> None:
+    """`--out DIR` writes eval.csv, the rows the JSON line prints; `--video` needs `--out`,
+    and an --out that is a file is refused before the rollout."""
+    argv = ["eval", "run", "--policy", random_policy, "--speeds", "0,2", "--seconds", "1"]
+    argv += ["--settle", "0.5", "--ramp", "0.5"]
+    out = tmp_path / "ev"
+    assert main([*argv, "--out", str(out), "--json"]) == 0
+    res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])["speeds"]
+    with open(out / "eval.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [list(r) for r in rows] == [list(r) for r in res]
+    for r, j in zip(rows, res, strict=True):
+        for k, v in j.items():
+            assert (r[k] == "") if v is None else float(r[k]) == pytest.approx(v, abs=1e-4), k
+    assert main([*argv, "--video"]) == 2
+    assert "--video needs --out DIR" in capsys.readouterr().err
+    assert main([*argv, "--out", str(out / "eval.csv")]) == 2
+    assert "exists and is not a folder" in capsys.readouterr().err
+
+
+def test_eval_run_video_renders_each_speed(random_policy: str, tmp_path) -> None:
+    """`eval run --video` end to end in a child process (MUJOCO_GL before MuJoCo loads): one
+    MP4 per speed, every second policy step a frame, each showing a scene that moves."""
+    import os
+
+    import numpy as np
+
+    imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg")
+    if not egl_renders():
+        pytest.skip("no headless EGL context on this machine")
+    out = tmp_path / "ev"
+    argv = ["eval", "run", "--policy", random_policy, "--speeds", "0,1.5", "--seconds", "1"]
+    argv += ["--settle", "0.5", "--ramp", "0.5", "--video", "--out", str(out)]
+    code = "import sys; from cassie_dash.cli import main; sys.exit(main(sys.argv[1:]))"
+    proc = subprocess.run(
+        [sys.executable, "-c", code, *argv], env=os.environ | {"MUJOCO_GL": "egl"},
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    said = [ln.split() for ln in proc.stdout.splitlines() if ln.startswith("video: ")]
+    assert [Path(s[1]).name for s in said] == ["speed_0_0ms.mp4", "speed_1_1.5ms.mp4"]
+    for s in said:
+        assert s[2] == "(20"  # 40 policy steps, every second one rendered
+        reader = imageio_ffmpeg.read_frames(s[1])
+        meta = next(reader)
+        video = np.stack([np.frombuffer(f, np.uint8).reshape(480, 640, 3) for f in reader])
+        assert meta["size"] == (640, 480) and meta["fps"] == pytest.approx(20.0)
+        assert len(video) == 20 and video.std() > 10
+        assert not np.array_equal(video[0], video[-1])  # the overlay's clock moves at least
 
 
 def test_eval_run_bad_input(random_policy: str, capsys) -> None:

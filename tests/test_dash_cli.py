@@ -20,6 +20,8 @@ from cassie_dash.learn.interface import policy_sha256
 from cassie_dash.learn.policy import Policy, PolicyNet
 from cassie_dash.tasks.stand import load_pose_library, pose_library_source
 
+from .helpers import egl_renders
+
 SHORT = [
     "--distance", "1", "--stand-s", "0.1", "--accel-s", "0.1", "--max-race-s", "0.2",
     "--decel-s", "0.1", "--settle-s", "0.0", "--hold-s", "0.1", "--threads", "1",
@@ -329,10 +331,10 @@ def test_phases_command_writes_json_and_figures(policies, tmp_path, monkeypatch,
 def test_video_overlay_and_missing_ffmpeg(monkeypatch) -> None:
     import builtins
 
-    from cassie_dash.dash import video
+    from cassie_dash.analysis import video
 
     frame = np.zeros((48, 64, 3), dtype=np.uint8)
-    drawn = video._overlay(frame, ["time 1.00 s", "speed 2.00 m/s"], 10)
+    drawn = video.overlay(frame, ["time 1.00 s", "speed 2.00 m/s"], 10)
     assert drawn.shape == frame.shape and drawn.any()
     real_import = builtins.__import__
 
@@ -347,21 +349,6 @@ def test_video_overlay_and_missing_ffmpeg(monkeypatch) -> None:
         video.ensure_ffmpeg()
 
 
-def _egl_renders() -> bool:
-    """Whether this machine can open a headless EGL context (the product's --video path)."""
-    import os
-    import subprocess
-    import sys
-
-    probe = (
-        "import mujoco; m = mujoco.MjModel.from_xml_string('<mujoco/>'); mujoco.Renderer(m, 16, 16)"
-    )
-    env = os.environ | {"MUJOCO_GL": "egl"}
-    return (
-        subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True).returncode == 0
-    )
-
-
 def test_dash_video_renders_every_recorded_frame(policies, tmp_path) -> None:
     """`dash --video` end to end in a child process (MUJOCO_GL must be set before MuJoCo loads):
     the MP4 decodes to the number of frames the command reports, at 640x480, showing a scene."""
@@ -370,7 +357,7 @@ def test_dash_video_renders_every_recorded_frame(policies, tmp_path) -> None:
     import sys
 
     imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg")
-    if not _egl_renders():
+    if not egl_renders():
         pytest.skip("no headless EGL context on this machine")
     out = tmp_path / "video"
     argv = ["dash", "--run-policy", policies["run"], "--stand-policy", policies["stand"]]

@@ -94,3 +94,19 @@ def test_the_table_matches_a_plain_recomputation(monkeypatch) -> None:
         assert r.clock_agreement == pytest.approx(sum(agree) / episodes, abs=1e-6)
     seen["fell"] = tr.fell.tolist()
     assert any(seen["fell"]) and not all(seen["fell"])  # both kinds of world were measured
+
+
+def test_recorded_qpos_is_the_worlds_pose() -> None:
+    """`record_qpos` keeps the named worlds' whole qpos (their pelvis is the trace's base_pos,
+    a fallen world's too) and changes nothing in the table."""
+    kw = dict(seconds=1.0, settle_s=0.5, ramp_s=0.5, episodes=3, physics_dt=0.0025, nthread=1)
+    worlds = E.first_episodes(2, 3)
+    assert worlds == [0, 3]
+    ev = E.run_evaluation(KickSome(), [1.0, 2.0], record_qpos=[0, 3, 5], **kw)
+    tr = ev.trace
+    assert tr.qpos is not None and tr.qpos.shape == (tr.steps, 3, 35)
+    for k, w in enumerate([0, 3, 5]):
+        assert torch.equal(tr.qpos[:, k, :3], tr.base_pos[:, w])
+    assert bool(tr.fell[5]) and not bool(tr.fell[3])  # world 5 was kicked over, 3 was not
+    assert E.as_dicts(E.evaluate_run(KickSome(), [1.0, 2.0], **kw)) == E.as_dicts(ev.rows)
+    assert E.run_evaluation(KickSome(), [1.0], **kw).trace.qpos is None

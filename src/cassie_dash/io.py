@@ -1,12 +1,15 @@
 """Atomic file writes: a temp file beside the target, fsync, then a rename, so a reader (or a
-crash) never sees a half-written checkpoint or result."""
+crash) never sees a half-written checkpoint or result; and the CSV text of result rows."""
 
 from __future__ import annotations
 
+import csv
+import io
 import os
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 
 def atomic_write(path: str | os.PathLike, write: Callable[[str], None]) -> Path:
@@ -55,3 +58,14 @@ def read_json(path: str | os.PathLike, what: str) -> object:
         return json.loads(Path(path).read_text(encoding="utf-8"))
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise ValueError(f"{what} {path}: not a JSON file ({e})") from None
+
+
+def csv_text(rows: list[dict[str, Any]]) -> str:
+    """CSV of dict rows (the first row's keys are the header; floats to 4 decimals)."""
+    buf = io.StringIO()
+    if rows:
+        w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{v:.4f}" if isinstance(v, float) else v) for k, v in r.items()})
+    return buf.getvalue()

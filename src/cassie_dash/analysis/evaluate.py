@@ -5,12 +5,20 @@ its error, the fall fraction, and the cost of transport. One world per (speed, e
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, replace
+from typing import Any
 
 import torch
 
 from cassie_dash.analysis.batch import substeps_for
-from cassie_dash.analysis.rollout import ActorPolicy, cost_of_transport, eval_config, rollout
+from cassie_dash.analysis.rollout import (
+    ActorPolicy,
+    Trace,
+    cost_of_transport,
+    eval_config,
+    rollout,
+)
 from cassie_dash.checks import check_ranges
 from cassie_dash.gait import clock
 from cassie_dash.gait.schedule import GaitSchedule, HandTuned
@@ -38,7 +46,26 @@ class SpeedResult:
     """Fraction of steps where each foot's contact matches the clock's stance (0.5 = chance)."""
 
 
-def evaluate_run(
+@dataclass
+class Evaluation:
+    """An evaluation's table and what produced it (for videos and further analysis)."""
+
+    rows: list[SpeedResult]
+    trace: Trace
+    """The rollout: world i * episodes + e is speed i's episode e."""
+    env: RunTask
+    ratio: torch.Tensor
+    """(N,) swing ratio per world, offsets applied."""
+    freq: torch.Tensor
+    """(N,) stride frequency per world [Hz]."""
+
+
+def evaluate_run(policy: ActorPolicy, speeds: list[float], **kw: Any) -> list[SpeedResult]:
+    """The table of `run_evaluation` (same arguments)."""
+    return run_evaluation(policy, speeds, **kw).rows
+
+
+def run_evaluation(
     policy: ActorPolicy,
     speeds: list[float],
     seconds: float = 10.0,
@@ -54,9 +81,11 @@ def evaluate_run(
     seed: int = 0,
     nthread: int = 2,
     progress: bool = False,
-) -> list[SpeedResult]:
+    record_qpos: Sequence[int] = (),
+) -> Evaluation:
     """Evaluate at each speed (episodes worlds each); the mean speed is over (settle, end].
-    With `dr`, `randomization` (default: the training's ranges) sets what is drawn."""
+    With `dr`, `randomization` (default: the training's ranges) sets what is drawn; the
+    worlds in `record_qpos` keep their full qpos in the trace (`first_episodes`)."""
     if not speeds:
         raise ValueError("speeds: need at least one speed")
     bad = [v for v in speeds if not 0.0 <= v <= 6.0]
@@ -91,7 +120,10 @@ def evaluate_run(
     ratio = (ratio + ratio_delta).clamp(*env.cfg.ratio_range)
     freq = (freq + freq_delta).clamp(*env.cfg.freq_range)
     steps = round(seconds / env.policy_dt)
-    tr = rollout(policy, env, cmd, ratio, freq, steps, ramp_s=ramp_s, progress=progress)
+    tr = rollout(
+        policy, env, cmd, ratio, freq, steps, ramp_s=ramp_s, progress=progress,
+        record_qpos=record_qpos,
+    )  # fmt: skip
     start = round(settle_s / env.policy_dt)
     # mean forward speed over each world's alive steps after the settle (NaN if none)
     alive = tr.alive[start:].float()
@@ -118,7 +150,12 @@ def evaluate_run(
                 clock_agreement=float(agree[sl].mean()),
             )
         )
-    return rows
+    return Evaluation(rows, tr, env, ratio, freq)
+
+
+def first_episodes(n_speeds: int, episodes: int) -> list[int]:
+    """The world of each speed's first episode."""
+    return [i * episodes for i in range(n_speeds)]
 
 
 def as_dicts(rows: list[SpeedResult]) -> list[dict]:

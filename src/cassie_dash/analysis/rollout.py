@@ -45,6 +45,7 @@ class Trace:
     alive: torch.Tensor  # (T, N) bool: not fallen at that step
     fell: torch.Tensor  # (N,) bool
     dt: float  # policy step [s]
+    qpos: torch.Tensor | None = None  # (T, K, nq) of the worlds `rollout(record_qpos=...)` named
 
     @property
     def steps(self) -> int:
@@ -85,18 +86,23 @@ def rollout(
     ramp_s: float = 0.0,
     speed_fn: Callable[[int], torch.Tensor] | None = None,
     progress: bool = False,
+    record_qpos: Sequence[int] = (),
 ) -> Trace:
     """Run `steps` policy steps from the env's reset state with commands pinned per world.
 
     The speed command ramps linearly from 0 to `speed` over `ramp_s` seconds (or follows
-    `speed_fn(step)` if given); ratio and freq stay fixed."""
+    `speed_fn(step)` if given); ratio and freq stay fixed. The full qpos of the worlds in
+    `record_qpos` is kept too (for a video)."""
     check_interface(policy, env.cfg)
     n = env.num_envs
     env.auto_reset = False
     env.set_commands(speed * 0 if ramp_s > 0 else speed, ratio, freq)
     env.reset()
     policy.reset()
-    recs: dict[str, list[torch.Tensor]] = {k: [] for k in Trace.__annotations__ if k != "dt"}
+    skip = ("dt", "fell", "qpos")
+    recs: dict[str, list[torch.Tensor]] = {k: [] for k in Trace.__annotations__ if k not in skip}
+    kept = torch.as_tensor(list(record_qpos), dtype=torch.long)
+    qpos: list[torch.Tensor] = []
     alive = torch.ones(n, dtype=torch.bool)
     ramp_steps = max(1, round(ramp_s / env.policy_dt))
     with Progress(disable=not progress, transient=True) as bar:
@@ -125,9 +131,12 @@ def rollout(
             recs["phase"].append(env.phase.clone())
             recs["speed_cmd"].append(env.speed_cmd.clone())
             recs["alive"].append(alive.clone())
+            if kept.numel():
+                qpos.append(env.sim.read().qpos[kept].clone())
             bar.advance(task)
-    out = {k: torch.stack(v) for k, v in recs.items() if k != "fell"}
-    return Trace(**out, fell=~alive, dt=env.policy_dt)
+    out = {k: torch.stack(v) for k, v in recs.items()}
+    kept_qpos = torch.stack(qpos) if qpos else None
+    return Trace(**out, fell=~alive, dt=env.policy_dt, qpos=kept_qpos)
 
 
 COT_MIN_DISTANCE = 0.5

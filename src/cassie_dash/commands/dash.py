@@ -8,7 +8,6 @@ prints one `error: ...` line on stderr and exits 2.
 from __future__ import annotations
 
 import json
-import os
 import sys
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -134,7 +133,9 @@ def _dash(args: DashArgs) -> int:
             f"most {MAX_WORLDS} worlds)"
         )
     if args.video:
-        _check_video()
+        from cassie_dash.analysis.video import check_video
+
+        check_video()
     run_p, stand_p = T.load_policies(args.run_policy, args.stand_policy)
     if args.dr:
         from cassie_dash.learn.interface import say_randomization
@@ -226,17 +227,6 @@ def _json_text(obj: dict) -> str:
     import json
 
     return json.dumps(obj, indent=2) + "\n"
-
-
-def _check_video() -> None:
-    from cassie_dash.dash.video import ensure_ffmpeg
-
-    if not os.environ.get("MUJOCO_GL") and not os.environ.get("DISPLAY"):
-        raise ValueError("--video without a display needs MUJOCO_GL=egl (or osmesa) set")
-    try:
-        ensure_ffmpeg()
-    except RuntimeError as err:
-        raise ValueError(str(err)) from err
 
 
 def _speed_figure(outcome: Any, dt: float, path: Path) -> None:

@@ -4,11 +4,15 @@ from __future__ import annotations
 
 import sys
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import tyro
 
 from cassie_dash.cli import _table, command, emit_json
 from cassie_dash.sim.randomize import RandomizationConfig
+
+if TYPE_CHECKING:
+    from cassie_dash.analysis.evaluate import Evaluation
 
 
 @dataclass
@@ -48,6 +52,11 @@ class EvalRunArgs:
     """Seed (randomization, noise)."""
     json: bool = False
     """Print one JSON object {"speeds": [...]} as the last line."""
+    out: str | None = None
+    """Folder to write eval.csv (the table) and, with --video, the videos into."""
+    video: bool = False
+    """Render each speed's first episode to OUT/speed_<i>_<v>ms.mp4 (needs --out, ffmpeg and
+    MUJOCO_GL=egl without a display): time, speed and command, gait and x on every frame."""
 
 
 def _checked_speeds(args: EvalRunArgs) -> list[float]:
@@ -76,13 +85,57 @@ def _checked_speeds(args: EvalRunArgs) -> list[float]:
             "--randomization.FIELD LO HI sets a range drawn with --dr, and --dr is off: add --dr "
             "(without it the evaluation runs the nominal robot)"
         )
+    if args.video and args.out is None:
+        raise ValueError("--video needs --out DIR (where the videos go)")
+    if args.out is not None:
+        from cassie_dash.io import check_out
+
+        check_out(args.out, "dir")
+    if args.video:
+        from cassie_dash.analysis.video import check_video
+
+        check_video()
     return speeds
+
+
+def _write_outputs(args: EvalRunArgs, ev: Evaluation, table: list[dict]) -> None:
+    """eval.csv and, with --video, one MP4 per speed (its first episode) in --out."""
+    from pathlib import Path
+
+    from cassie_dash.analysis.evaluate import first_episodes
+    from cassie_dash.analysis.video import render
+    from cassie_dash.io import atomic_write_text, csv_text
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out / "eval.csv", csv_text(table))
+    print(f"table: {out / 'eval.csv'}")
+    if not args.video:
+        return
+    tr = ev.trace
+    for k, w in enumerate(first_episodes(len(table), args.episodes)):
+        qpos = tr.qpos[:, k].numpy().astype("float64")
+        vx, cmd, alive = tr.base_vel[:, w, 0], tr.speed_cmd[:, w], tr.alive[:, w]
+        ratio, freq = float(ev.ratio[w]), float(ev.freq[w])
+
+        def text(t: int, vx=vx, cmd=cmd, alive=alive, ratio=ratio, freq=freq, qpos=qpos):
+            fell = "" if alive[t] else "   fell"
+            return [
+                f"time  {(t + 1) * tr.dt:6.2f} s",
+                f"speed {vx[t]:5.2f} m/s (command {cmd[t]:.2f})",
+                f"gait  ratio {ratio:.2f}, {freq:.2f} Hz",
+                f"x     {qpos[t, 0]:6.1f} m{fell}",
+            ]
+
+        path = out / f"speed_{k}_{table[k]['command']:g}ms.mp4"
+        frames = render(ev.env.sim.model_of(w), qpos, text, path, tr.dt, progress=True)
+        print(f"video: {path} ({frames} frames)")
 
 
 @command("eval run", "evaluate a running policy per commanded speed")
 def eval_run_cmd(argv: list[str], prog: str) -> int:
     args = tyro.cli(EvalRunArgs, args=argv, prog=prog)
-    from cassie_dash.analysis.evaluate import as_dicts, evaluate_run
+    from cassie_dash.analysis.evaluate import as_dicts, first_episodes, run_evaluation
     from cassie_dash.gait.schedule import past_its_range, resolve
     from cassie_dash.learn.interface import say_randomization, warn_other_policy
     from cassie_dash.learn.policy import Policy
@@ -97,7 +150,7 @@ def eval_run_cmd(argv: list[str], prog: str) -> int:
             print(f"warning: {past}", file=sys.stderr)
         if args.dr:
             say_randomization(policy, args.randomization)
-        rows = evaluate_run(
+        ev = run_evaluation(
             policy,
             speeds,
             seconds=args.seconds,
@@ -112,12 +165,15 @@ def eval_run_cmd(argv: list[str], prog: str) -> int:
             physics_dt=args.physics_dt,
             seed=args.seed,
             progress=True,
+            record_qpos=first_episodes(len(speeds), args.episodes) if args.video else (),
         )
     except (ValueError, FileNotFoundError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    table = as_dicts(rows)
+    table = as_dicts(ev.rows)
     _table(table)
+    if args.out is not None:
+        _write_outputs(args, ev, table)
     if args.json:
         emit_json({"policy": args.policy, "schedule": args.schedule, "speeds": table})
     return 0

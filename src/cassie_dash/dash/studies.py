@@ -18,8 +18,8 @@ import torch
 from cassie_dash.dash.controller import STOP_STRATEGIES, DashConfig, place_at_start
 from cassie_dash.dash.outcome import DashOutcome
 from cassie_dash.dash.phases import GaitPhases
-from cassie_dash.dash.trials import csv_text, mean_of, run_trials, splits_of
-from cassie_dash.io import atomic_write_text
+from cassie_dash.dash.trials import mean_of, run_trials, splits_of
+from cassie_dash.io import atomic_write_text, csv_text
 
 
 def wilson(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:

@@ -8,8 +8,6 @@ the running task's start perturbations (hip joints, heading +-0.1 rad) drawn fro
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import replace
@@ -27,7 +25,7 @@ from cassie_dash.dash.controller import (
 from cassie_dash.dash.outcome import DashOutcome
 from cassie_dash.dash.phases import GaitPhases
 from cassie_dash.dash.splits import Splits, dash_splits
-from cassie_dash.io import atomic_write_text
+from cassie_dash.io import atomic_write_text, csv_text
 from cassie_dash.learn.interface import measured_on_other
 
 RUN_OBS_DIM, STAND_OBS_DIM = 40, 35
@@ -197,16 +195,6 @@ def summarize(out: DashOutcome) -> dict[str, Any]:
         "cruise_speed": mean_of(sp.cruise_speed[reached]) if sp else None,
         "start_loss_s": mean_of(sp.start_loss[reached]) if sp else None,
     }
-
-
-def csv_text(rows: list[dict[str, Any]]) -> str:
-    buf = io.StringIO()
-    if rows:
-        w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: (f"{v:.4f}" if isinstance(v, float) else v) for k, v in r.items()})
-    return buf.getvalue()
 
 
 def write_trials_csv(out: DashOutcome, path: str | Path) -> list[Path]:
