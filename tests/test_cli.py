@@ -85,7 +85,8 @@ def test_eval_run_json(random_policy: str, capsys) -> None:
 
 
 def test_eval_run_out_writes_the_table(random_policy: str, tmp_path, capsys) -> None:
-    """`--out DIR` writes eval.csv, the rows the JSON line prints; `--video` needs `--out`,
+    """`--out DIR` writes eval.csv, the rows the JSON line prints, and gait.png; `--video`
+    needs `--out`,
     and an --out that is a file is refused before the rollout."""
     argv = ["eval", "run", "--policy", random_policy, "--speeds", "0,2", "--seconds", "1"]
     argv += ["--settle", "0.5", "--ramp", "0.5"]
@@ -98,8 +99,11 @@ def test_eval_run_out_writes_the_table(random_policy: str, tmp_path, capsys) -> 
     for r, j in zip(rows, res, strict=True):
         for k, v in j.items():
             assert (r[k] == "") if v is None else float(r[k]) == pytest.approx(v, abs=1e-4), k
+    assert (out / "gait.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert main([*argv, "--video"]) == 2
     assert "--video needs --out DIR" in capsys.readouterr().err
+    assert main([*argv, "--out", str(out), "--gait-window", "0"]) == 2
+    assert "--gait-window 0.0: allowed range (0, 60] s" in capsys.readouterr().err
     assert main([*argv, "--out", str(out / "eval.csv")]) == 2
     assert "exists and is not a folder" in capsys.readouterr().err
 

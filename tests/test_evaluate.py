@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 import torch
@@ -110,3 +111,43 @@ def test_recorded_qpos_is_the_worlds_pose() -> None:
     assert bool(tr.fell[5]) and not bool(tr.fell[3])  # world 5 was kicked over, 3 was not
     assert E.as_dicts(E.evaluate_run(KickSome(), [1.0, 2.0], **kw)) == E.as_dicts(ev.rows)
     assert E.run_evaluation(KickSome(), [1.0], **kw).trace.qpos is None
+
+
+def test_gait_runs_match_a_plain_loop() -> None:
+    """The gait diagram's bars are exactly the runs of True, in seconds from t0."""
+    from cassie_dash.analysis.figures import _runs
+
+    rng = torch.Generator().manual_seed(3)
+    for _ in range(20):
+        mask = torch.rand(int(torch.randint(1, 30, (1,), generator=rng)), generator=rng) > 0.5
+        m = mask.numpy()
+        want, start = [], None
+        for i, v in enumerate([*m.tolist(), False]):
+            if v and start is None:
+                start = i
+            elif not v and start is not None:
+                want.append((1.0 + start * 0.025, (i - start) * 0.025))
+                start = None
+        got = _runs(m, 1.0, 0.025)
+        assert [w for _, w in got] == pytest.approx([w for _, w in want])
+        assert [a for a, _ in got] == pytest.approx([a for a, _ in want])
+
+
+def test_clock_stance_and_loaded_are_per_foot() -> None:
+    """clock_stance puts a foot in stance on [0, 1 - ratio) of its own phase (the right foot
+    half a cycle on); loaded is the vertical force above CONTACT_N."""
+    phase = torch.tensor([[0.1, 0.7], [0.55, 0.3]])  # (T=2, N=2)
+    ratio = torch.tensor([0.4, 0.8])
+    force = torch.zeros(2, 2, 2, 3)
+    force[0, 0, 0, 2], force[1, 1, 1, 2] = E.CONTACT_N + 1, E.CONTACT_N - 1
+    tr = SimpleNamespace(phase=phase, foot_force=force)
+    st = E.clock_stance(tr, ratio)
+    for t in range(2):
+        for w in range(2):
+            for foot in range(2):
+                phi = (float(phase[t, w]) + 0.5 * foot) % 1.0
+                assert bool(st[t, w, foot]) == (phi < 1.0 - float(ratio[w])), (t, w, foot)
+    assert E.loaded(tr).tolist() == [
+        [[True, False], [False, False]],
+        [[False, False], [False, False]],
+    ]

@@ -60,6 +60,23 @@ class Evaluation:
     """(N,) stride frequency per world [Hz]."""
 
 
+CONTACT_N = 30.0
+"""Vertical foot force [N] above which a foot counts as loaded (on the ground)."""
+
+
+def clock_stance(tr: Trace, ratio: torch.Tensor) -> torch.Tensor:
+    """(T, N, 2) bool [left, right]: the clock puts the foot in stance (indicator > 0.5) at
+    each step of the trace, for the worlds' swing ratios (N,)."""
+    t, n = tr.phase.shape
+    swing = clock.swing_indicator(clock.foot_phases(tr.phase.flatten()), ratio.repeat(t)[:, None])
+    return swing.reshape(t, n, 2) < 0.5
+
+
+def loaded(tr: Trace) -> torch.Tensor:
+    """(T, N, 2) bool [left, right]: the foot carries more than `CONTACT_N`."""
+    return tr.foot_force[..., 2] > CONTACT_N
+
+
 def evaluate_run(policy: ActorPolicy, speeds: list[float], **kw: Any) -> list[SpeedResult]:
     """The table of `run_evaluation` (same arguments)."""
     return run_evaluation(policy, speeds, **kw).rows
@@ -129,11 +146,7 @@ def run_evaluation(
     alive = tr.alive[start:].float()
     vx = (tr.base_vel[start:, :, 0] * alive).sum(0) / alive.sum(0)
     cot = cost_of_transport(tr, start)
-    stance = 1.0 - clock.swing_indicator(
-        clock.foot_phases(tr.phase[start:].flatten()), ratio.repeat(steps - start)[:, None]
-    ).reshape(steps - start, n, 2)
-    contact = (tr.foot_force[start:, :, :, 2] > 30.0).float()
-    agree = ((stance > 0.5).float() == contact).float().mean((0, 2))
+    agree = (clock_stance(tr, ratio) == loaded(tr))[start:].float().mean((0, 2))
     rows = []
     for i, v in enumerate(speeds):
         sl = slice(i * episodes, (i + 1) * episodes)

@@ -3,6 +3,7 @@ on the Agg canvas (no pyplot state).
 
 `schedule_figure`: the searched gait schedule (freq on top, ratio below) vs speed.
 `mechanics_figure`: running mechanics, hand-tuned | human | optimized, as in the paper's figure.
+`gait_figure`: a gait diagram, clock stance vs measured foot contact (`eval run --out`).
 """
 
 from __future__ import annotations
@@ -152,4 +153,41 @@ def mechanics_figure(
         lo, hi = min(a for a, _ in lims), max(b for _, b in lims)
         for ax in axes[i]:
             ax.set_ylim(lo, hi)
+    save_figure(fig, path)
+
+
+def _runs(mask: np.ndarray, t0: float, dt: float) -> list[tuple[float, float]]:
+    """(start, width) in seconds of each run of True in a 1-D mask sampled every dt from t0."""
+    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    return [(t0 + a * dt, (b - a) * dt) for a, b in zip(starts, ends, strict=True)]
+
+
+def gait_figure(
+    path: str | Path,
+    t0: float,
+    dt: float,
+    stance: np.ndarray,
+    contact: np.ndarray,
+    titles: Sequence[str],
+) -> None:
+    """Gait diagram, one panel per world: for each foot the clock's stance windows (shaded) and
+    the steps the foot was loaded (dark bars), so whether a policy steps on its clock shows at a
+    glance. stance, contact: (T, K, 2) bool [left, right], sampled every dt from t0 [s]."""
+    k = stance.shape[1]
+    fig = Figure(figsize=(9.0, 1.2 + 1.1 * k), layout="constrained")
+    axes = fig.subplots(k, 1, squeeze=False, sharex=True)[:, 0]
+    for j, ax in enumerate(axes):
+        for foot, y in ((0, 1.0), (1, 0.0)):
+            lab = j == 0 and foot == 0
+            ax.broken_barh(_runs(stance[:, j, foot], t0, dt), (y - 0.4, 0.8), color="0.85",
+                           label="clock stance" if lab else None)  # fmt: skip
+            ax.broken_barh(_runs(contact[:, j, foot], t0, dt), (y - 0.2, 0.4), color="k",
+                           label="foot loaded" if lab else None)  # fmt: skip
+        ax.set_yticks([1.0, 0.0], ["left", "right"])
+        ax.set_ylim(-0.6, 1.6)
+        ax.set_title(titles[j], fontsize=9, loc="left")
+    axes[-1].set_xlim(t0, t0 + stance.shape[0] * dt)
+    axes[-1].set_xlabel("time [s]")
+    axes[0].legend(fontsize=7, loc="upper right", ncols=2)
     save_figure(fig, path)

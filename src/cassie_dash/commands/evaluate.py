@@ -53,7 +53,10 @@ class EvalRunArgs:
     json: bool = False
     """Print one JSON object {"speeds": [...]} as the last line."""
     out: str | None = None
-    """Folder to write eval.csv (the table) and, with --video, the videos into."""
+    """Folder to write eval.csv (the table), gait.png (each speed's first episode: the clock's
+    stance windows against the measured foot contact) and, with --video, the videos into."""
+    gait_window: float = 2.0
+    """Seconds at the end of each rollout that gait.png shows."""
     video: bool = False
     """Render each speed's first episode to OUT/speed_<i>_<v>ms.mp4 (needs --out, ffmpeg and
     MUJOCO_GL=egl without a display): time, speed and command, gait and x on every frame."""
@@ -85,6 +88,8 @@ def _checked_speeds(args: EvalRunArgs) -> list[float]:
             "--randomization.FIELD LO HI sets a range drawn with --dr, and --dr is off: add --dr "
             "(without it the evaluation runs the nominal robot)"
         )
+    if not 0 < args.gait_window <= 60:  # also NaN
+        raise ValueError(f"--gait-window {args.gait_window}: allowed range (0, 60] s")
     if args.video and args.out is None:
         raise ValueError("--video needs --out DIR (where the videos go)")
     if args.out is not None:
@@ -102,7 +107,8 @@ def _write_outputs(args: EvalRunArgs, ev: Evaluation, table: list[dict]) -> None
     """eval.csv and, with --video, one MP4 per speed (its first episode) in --out."""
     from pathlib import Path
 
-    from cassie_dash.analysis.evaluate import first_episodes
+    from cassie_dash.analysis.evaluate import clock_stance, first_episodes, loaded
+    from cassie_dash.analysis.figures import gait_figure
     from cassie_dash.analysis.video import render
     from cassie_dash.io import atomic_write_text, csv_text
 
@@ -110,10 +116,22 @@ def _write_outputs(args: EvalRunArgs, ev: Evaluation, table: list[dict]) -> None
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "eval.csv", csv_text(table))
     print(f"table: {out / 'eval.csv'}")
+    tr, worlds = ev.trace, first_episodes(len(table), args.episodes)
+    n = min(tr.steps, round(args.gait_window / tr.dt))  # the last seconds of each rollout
+    titles = [
+        f"{r['command']:g} m/s: ran {r['mean_speed'] or float('nan'):.2f} m/s, ratio "
+        f"{float(ev.ratio[w]):.2f}, {float(ev.freq[w]):.2f} Hz, clock agreement "
+        f"{r['clock_agreement']:.2f}" + (" (fell)" if bool(tr.fell[w]) else "")
+        for r, w in zip(table, worlds, strict=True)
+    ]
+    gait_figure(
+        out / "gait.png", (tr.steps - n + 1) * tr.dt, tr.dt,
+        clock_stance(tr, ev.ratio)[-n:, worlds].numpy(), loaded(tr)[-n:, worlds].numpy(), titles,
+    )  # fmt: skip
+    print(f"gait diagram: {out / 'gait.png'}")
     if not args.video:
         return
-    tr = ev.trace
-    for k, w in enumerate(first_episodes(len(table), args.episodes)):
+    for k, w in enumerate(worlds):
         qpos = tr.qpos[:, k].numpy().astype("float64")
         vx, cmd, alive = tr.base_vel[:, w, 0], tr.speed_cmd[:, w], tr.alive[:, w]
         ratio, freq = float(ev.ratio[w]), float(ev.freq[w])
