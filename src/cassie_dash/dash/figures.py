@@ -1,23 +1,14 @@
-"""Figures of the dash layer (matplotlib Agg, written atomically as PNG)."""
+"""Figures of the dash layer: matplotlib's object API on the Agg canvas (no pyplot state),
+written atomically as PNG by `analysis.figures.save_figure`."""
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from cassie_dash.io import atomic_write  # noqa: E402
-
-
-def save_figure(fig: Any, path: str | Path, dpi: int = 120) -> None:
-    """Save a figure as PNG atomically and close it."""
-    atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=dpi))
-    plt.close(fig)
+from cassie_dash.analysis.figures import save_figure
 
 
 def _binned(x: np.ndarray, y: np.ndarray, bins: int = 50) -> tuple[np.ndarray, np.ndarray]:
@@ -34,7 +25,8 @@ def plot_phase_grf(
     """Vertical GRF of both feet vs the left-foot phase, with the crossing phases.
 
     phase (M,), grf (M, 2) over valid steps; crossings = (left-loading = start, right-loading)."""
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig = Figure(figsize=(7, 4), layout="tight")
+    ax = fig.subplots()
     for f, (name, col) in enumerate((("left", "tab:blue"), ("right", "tab:orange"))):
         ax.scatter(phase, grf[:, f], s=2, alpha=0.15, color=col)
         c, m = _binned(phase, grf[:, f])
@@ -48,7 +40,6 @@ def plot_phase_grf(
     ax.set_xlim(0, 1)
     ax.set_title("Stepping in place: GRF crossings")
     ax.legend(fontsize=8, loc="upper right")
-    fig.tight_layout()
     save_figure(fig, path)
 
 
@@ -56,7 +47,8 @@ def plot_phase_height(
     foot_phase: np.ndarray, z: np.ndarray, apex: tuple[float, float], path: str | Path
 ) -> None:
     """Foot height vs each foot's own phase, with the apex phases. foot_phase, z: (M, 2)."""
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig = Figure(figsize=(7, 4), layout="tight")
+    ax = fig.subplots()
     for f, (name, col) in enumerate((("left", "tab:blue"), ("right", "tab:orange"))):
         ax.scatter(foot_phase[:, f], z[:, f], s=2, alpha=0.15, color=col)
         c, m = _binned(foot_phase[:, f], z[:, f])
@@ -67,7 +59,6 @@ def plot_phase_height(
     ax.set_xlim(0, 1)
     ax.set_title("Stepping in place: swing apex")
     ax.legend(fontsize=8, loc="upper left")
-    fig.tight_layout()
     save_figure(fig, path)
 
 
@@ -84,7 +75,8 @@ def plot_speed(
 
     time (T,), speed (T,), cmd (T,); switches = [(time, label)] of policy switches (dots);
     finish = race time at the finish line (vertical line; NaN = none); others (T, M) faint."""
-    fig, ax = plt.subplots(figsize=(9, 4))
+    fig = Figure(figsize=(9, 4), layout="tight")
+    ax = fig.subplots()
     if others is not None and others.size:
         ax.plot(time, others, color="0.75", lw=0.6)
     ax.plot(time, cmd, color="tab:gray", ls="--", lw=1.2, label="speed command")
@@ -101,7 +93,6 @@ def plot_speed(
     ax.set_title("100 m dash")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper left")
-    fig.tight_layout()
     save_figure(fig, path)
 
 
@@ -118,7 +109,8 @@ def plot_speed_study(rows: list[dict], path: str | Path, distance: float = 100.0
     nan = float("nan")
     t = np.array([nan if r["finish_time_s"] is None else r["finish_time_s"] for r in rows])
     loss = np.array([nan if r["start_loss_s"] is None else r["start_loss_s"] for r in rows])
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+    fig = Figure(figsize=(7, 4.5), layout="tight")
+    ax = fig.subplots()
     vv = np.linspace(v.min(), v.max(), 50)
     ax.plot(vv, distance / vv, color="0.6", ls=":", label=f"{distance:g} m at the command")
     ax.plot(v, t - loss, "s--", color="tab:green", ms=4, label="course at the cruising speed")
@@ -134,5 +126,4 @@ def plot_speed_study(rows: list[dict], path: str | Path, distance: float = 100.0
     ax.set_title(f"{distance:g} m dash vs speed command (labels: successful trials)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
     save_figure(fig, path)
