@@ -659,3 +659,27 @@ def test_sensor_noise_has_each_blocks_own_sigma() -> None:
     blocks[(31, 35)] = 0.08
     for (a, b), sigma in blocks.items():
         assert float(d[:, a:b].std()) == pytest.approx(sigma, rel=0.1), (a, b)
+
+
+def test_clock_agreement_counts_feet_loaded_as_the_clock_says() -> None:
+    """Per world, the fraction of feet loaded in clock stance or unloaded in clock swing; the
+    run task logs its mean over the worlds each step (a plain loop over the step's state)."""
+    from cassie_dash.tasks.state import CONTACT_N, clock_agreement
+
+    swing = torch.tensor([[0.0, 1.0], [0.0, 1.0], [0.0, 1.0], [0.4, 0.6]])
+    force = torch.zeros(4, 2, 3)
+    force[0, 0, 2] = CONTACT_N + 1  # stance foot loaded, swing foot free: both agree
+    force[1, 1, 2] = CONTACT_N + 1  # stance foot free, swing foot loaded: neither
+    force[2, :, 2] = CONTACT_N + 1  # both loaded: the stance foot agrees
+    force[3, :, 2] = CONTACT_N  # at the threshold: unloaded; the swing foot (0.6) agrees
+    assert clock_agreement(swing, force).tolist() == [1.0, 0.0, 0.5, 0.5]
+    env = RunTask(RunTaskConfig(num_envs=3, nthread=1, seed=2))
+    for _ in range(5):
+        _, _, _, extras = env.step(
+            0.3 * torch.randn(3, 10, generator=torch.Generator().manual_seed(0))
+        )
+    st, hits = env._state, 0
+    for w in range(3):
+        for f in range(2):
+            hits += (float(st.swing[w, f]) < 0.5) == (float(st.foot_force[w, f, 2]) > CONTACT_N)
+    assert float(extras["log"]["/metrics/clock_agreement"]) == pytest.approx(hits / 6)

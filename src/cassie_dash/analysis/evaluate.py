@@ -25,6 +25,7 @@ from cassie_dash.gait.schedule import GaitSchedule, HandTuned
 from cassie_dash.model.mjcf import ModelConfig
 from cassie_dash.sim.randomize import RandomizationConfig
 from cassie_dash.tasks.run import RunTask
+from cassie_dash.tasks.state import CONTACT_N
 
 
 @dataclass(frozen=True)
@@ -58,10 +59,6 @@ class Evaluation:
     """(N,) swing ratio per world, offsets applied."""
     freq: torch.Tensor
     """(N,) stride frequency per world [Hz]."""
-
-
-CONTACT_N = 30.0
-"""Vertical foot force [N] above which a foot counts as loaded (on the ground)."""
 
 
 def clock_stance(tr: Trace, ratio: torch.Tensor) -> torch.Tensor:

@@ -23,6 +23,7 @@ EXTRA_KEYS = {  # env log keys copied into metrics.csv when the task reports the
     "curriculum_score": "/metrics/curriculum_score",  # what promotes speed_max (RunTask)
     "episode_settled_speed_error": "/metrics/episode_settled_speed_error",
     "diverged": "/metrics/diverged",  # worlds flagged per step, mean over the iteration
+    "clock_agreement": "/metrics/clock_agreement",  # feet loaded as the clock says (RunTask)
 }
 
 CSV_COLUMNS = (

@@ -23,6 +23,7 @@ from cassie_dash.model.constants import FOOT_BODIES, NOMINAL_QPOS
 from cassie_dash.tasks.env import CassieEnv
 from cassie_dash.tasks.manager import TermWeight
 from cassie_dash.tasks.run_config import RunTaskConfig
+from cassie_dash.tasks.state import clock_agreement
 from cassie_dash.tasks.terms import rewards as R
 
 
@@ -244,6 +245,7 @@ class RunTask(CassieEnv):
         log["/metrics/speed_max"] = torch.tensor(self.speed_max)
         log["/metrics/curriculum_score"] = torch.tensor(self.curriculum_score)
         log["/metrics/nonfinite_rewards"] = torch.tensor(float(self.manager.nonfinite_count))
+        log["/metrics/clock_agreement"] = clock_agreement(st.swing, st.foot_force).mean()
 
     def task_state(self) -> dict:
         """Training progress to checkpoint (JSON-able): the curriculum level."""

@@ -18,6 +18,16 @@ from cassie_dash.model.constants import (
 )
 from cassie_dash.sim.backend import SimState
 
+CONTACT_N = 30.0
+"""Vertical foot force [N] above which a foot counts as loaded (on the ground): the clock
+agreement of training's metrics and of `eval run`."""
+
+
+def clock_agreement(swing: torch.Tensor, foot_force: torch.Tensor) -> torch.Tensor:
+    """(...,) fraction of the two feet whose load matches the clock: loaded in stance (swing
+    indicator < 0.5), unloaded in swing. swing (..., 2), foot_force (..., 2, 3)."""
+    return ((swing < 0.5) == (foot_force[..., 2] > CONTACT_N)).float().mean(-1)
+
 
 @dataclass
 class TaskState:
