@@ -104,7 +104,7 @@ def _checked_speeds(args: EvalRunArgs) -> list[float]:
 
 
 def _write_outputs(args: EvalRunArgs, ev: Evaluation, table: list[dict]) -> None:
-    """eval.csv and, with --video, one MP4 per speed (its first episode) in --out."""
+    """eval.csv, gait.png and, with --video, one MP4 per speed (its first episode) in --out."""
     from pathlib import Path
 
     from cassie_dash.analysis.evaluate import clock_stance, first_episodes, loaded
@@ -118,8 +118,10 @@ def _write_outputs(args: EvalRunArgs, ev: Evaluation, table: list[dict]) -> None
     print(f"table: {out / 'eval.csv'}")
     tr, worlds = ev.trace, first_episodes(len(table), args.episodes)
     n = min(tr.steps, round(args.gait_window / tr.dt))  # the last seconds of each rollout
+    nan = float("nan")
     titles = [
-        f"{r['command']:g} m/s: ran {r['mean_speed'] or float('nan'):.2f} m/s, ratio "
+        f"{r['command']:g} m/s: ran {nan if r['mean_speed'] is None else r['mean_speed']:.2f} "
+        f"m/s, ratio "
         f"{float(ev.ratio[w]):.2f}, {float(ev.freq[w]):.2f} Hz, clock agreement "
         f"{r['clock_agreement']:.2f}" + (" (fell)" if bool(tr.fell[w]) else "")
         for r, w in zip(table, worlds, strict=True)
