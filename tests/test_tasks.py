@@ -683,3 +683,23 @@ def test_clock_agreement_counts_feet_loaded_as_the_clock_says() -> None:
         for f in range(2):
             hits += (float(st.swing[w, f]) < 0.5) == (float(st.foot_force[w, f, 2]) > CONTACT_N)
     assert float(extras["log"]["/metrics/clock_agreement"]) == pytest.approx(hits / 6)
+
+
+def test_curriculum_logs_why_promotion_waits() -> None:
+    """Of the top-band episodes that end: the fraction that fell (ended short), and the mean
+    settled error of those that ran the whole episode; commands below the band do not count."""
+    env = RunTask(RunTaskConfig(num_envs=6, nthread=1, curriculum=True, curriculum_start=2.0))
+    ids = torch.arange(6)
+    env.speed_cmd[:] = torch.tensor([1.9, 1.9, 1.9, 1.9, 0.5, 0.5])  # band: (1.25, 2.0]
+    full = env.max_episode_length
+    env.episode_length_buf[:] = torch.tensor([full, full, full - 10, 5, full, 5])
+    env.ep_settled_steps[:] = 100.0
+    env.ep_settled_err[:] = torch.tensor([10.0, 30.0, 50.0, 70.0, 90.0, 90.0])
+    log: dict = {}
+    env._log_episode_end(ids, log)
+    assert float(log["/metrics/curriculum_top_fell"]) == pytest.approx(2 / 4)
+    assert float(log["/metrics/curriculum_top_error"]) == pytest.approx((0.1 + 0.3) / 2)
+    log = {}
+    env._log_episode_end(torch.tensor([3, 4]), log)  # a top-band fall and a slow episode
+    assert float(log["/metrics/curriculum_top_fell"]) == 1.0
+    assert "/metrics/curriculum_top_error" not in log  # none ran the whole episode

@@ -275,6 +275,10 @@ class RunTask(CassieEnv):
         top = (self.speed_cmd[ids] > self.speed_max - c.curriculum_band) & measured
         full = self.episode_length_buf[ids] >= self.max_episode_length
         if bool(top.any()):
+            # why promotion waits: top-band episodes that fell, and the error of those that ran
+            log["/metrics/curriculum_top_fell"] = (~full[top]).float().mean()
+            if bool((top & full).any()):
+                log["/metrics/curriculum_top_error"] = err[top & full].mean()
             good = ((err[top] < c.curriculum_error) & full[top]).float()
             # running score over recent top-speed episodes, so one lucky batch cannot promote
             k = good.numel()
