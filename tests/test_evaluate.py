@@ -74,13 +74,14 @@ def test_the_table_matches_a_plain_recomputation(monkeypatch) -> None:
             if not bool(tr.fell[w]):
                 cots.append(float(cost_of_transport(tr, start)[w]))
             hits = 0
-            for t in range(start, steps):
+            for t in up:
                 for foot, shift in ((0, 0.0), (1, 0.5)):
                     phi = torch.tensor([(float(tr.phase[t, w]) + shift) % 1.0])
                     stance = 1.0 - float(clock.swing_indicator(phi, torch.tensor([ratio])))
                     loaded = float(tr.foot_force[t, w, foot, 2]) > 30.0
                     hits += (stance > 0.5) == loaded
-            agree.append(hits / (2 * (steps - start)))
+            if up:
+                agree.append(hits / (2 * len(up)))
         r = rows[i]
         mean_speed = sum(world_speeds) / len(world_speeds)
         assert r.mean_speed == pytest.approx(mean_speed, abs=1e-5)
@@ -92,7 +93,10 @@ def test_the_table_matches_a_plain_recomputation(monkeypatch) -> None:
             assert r.cot == pytest.approx(sum(finite) / len(finite), rel=1e-5)
         else:
             assert math.isnan(r.cot)
-        assert r.clock_agreement == pytest.approx(sum(agree) / episodes, abs=1e-6)
+        if agree:
+            assert r.clock_agreement == pytest.approx(sum(agree) / len(agree), abs=1e-6)
+        else:
+            assert math.isnan(r.clock_agreement)
     seen["fell"] = tr.fell.tolist()
     assert any(seen["fell"]) and not all(seen["fell"])  # both kinds of world were measured
 

@@ -44,7 +44,8 @@ class SpeedResult:
     lateral_drift: float
     """Mean |y| at the end [m]."""
     clock_agreement: float
-    """Fraction of steps where each foot's contact matches the clock's stance (0.5 = chance)."""
+    """Fraction of feet and alive steps after the settle where a foot's contact matches the
+    clock's stance (0.5 = chance; NaN if every world fell before the settle)."""
 
 
 @dataclass
@@ -143,7 +144,8 @@ def run_evaluation(
     alive = tr.alive[start:].float()
     vx = (tr.base_vel[start:, :, 0] * alive).sum(0) / alive.sum(0)
     cot = cost_of_transport(tr, start)
-    agree = (clock_stance(tr, ratio) == loaded(tr))[start:].float().mean((0, 2))
+    match = (clock_stance(tr, ratio) == loaded(tr))[start:].float().mean(2)  # (T', N)
+    agree = (match * alive).sum(0) / alive.sum(0)  # a fallen robot's feet follow no clock
     rows = []
     for i, v in enumerate(speeds):
         sl = slice(i * episodes, (i + 1) * episodes)
@@ -157,7 +159,7 @@ def run_evaluation(
                 fell_fraction=float(tr.fell[sl].float().mean()),
                 cot=float(cot[sl][ok].nanmean()) if ok.any() else float("nan"),
                 lateral_drift=float(tr.base_pos[-1, sl, 1].abs().mean()),
-                clock_agreement=float(agree[sl].mean()),
+                clock_agreement=float(agree[sl].nanmean()),
             )
         )
     return Evaluation(rows, tr, env, ratio, freq)

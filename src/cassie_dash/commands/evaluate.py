@@ -123,12 +123,15 @@ def _write_outputs(args: EvalRunArgs, ev: Evaluation, table: list[dict]) -> None
         f"{r['command']:g} m/s: ran {nan if r['mean_speed'] is None else r['mean_speed']:.2f} "
         f"m/s, ratio "
         f"{float(ev.ratio[w]):.2f}, {float(ev.freq[w]):.2f} Hz, clock agreement "
-        f"{r['clock_agreement']:.2f}" + (" (fell)" if bool(tr.fell[w]) else "")
+        f"{nan if r['clock_agreement'] is None else r['clock_agreement']:.2f}"
+        + (" (fell)" if bool(tr.fell[w]) else "")
         for r, w in zip(table, worlds, strict=True)
     ]
+    up = tr.alive[-n:, worlds, None]  # nothing drawn after a fall
     gait_figure(
         out / "gait.png", (tr.steps - n + 1) * tr.dt, tr.dt,
-        clock_stance(tr, ev.ratio)[-n:, worlds].numpy(), loaded(tr)[-n:, worlds].numpy(), titles,
+        (clock_stance(tr, ev.ratio)[-n:, worlds] & up).numpy(),
+        (loaded(tr)[-n:, worlds] & up).numpy(), titles,
     )  # fmt: skip
     print(f"gait diagram: {out / 'gait.png'}")
     if not args.video:
