@@ -1,7 +1,8 @@
 """Learning curve in chunks: mean of training metrics per block of iterations.
 
-Usage: python tools/curve.py METRICS_CSV [CHUNK [FIRST_ITERATION]] (default 100 iterations, all).
-Empty cells (metrics a run did not log) are skipped.
+Usage: python tools/curve.py METRICS_CSV [CHUNK [FIRST_ITERATION]] [--cols A,B,...]
+(default 100 iterations, all, the COLUMNS below; any metrics.csv column can be named).
+Empty cells (metrics a run did not log) are skipped; a column the file lacks shows '-'.
 """
 
 import csv
@@ -15,18 +16,20 @@ COLUMNS = (
     "episode_speed_error",
     "action_std",
     "forward_speed",
+    "clock_agreement",
+    "curriculum_top_fell",
     "samples_per_s",
 )
 
 
-def main(path: str, chunk: int = 100, first: int = 0) -> None:
+def main(path: str, chunk: int = 100, first: int = 0, columns: tuple[str, ...] = COLUMNS) -> None:
     with open(path, newline="") as f:
         rows = [r for r in csv.DictReader(f) if int(r["iteration"]) >= first]
-    print("iterations    samples_M " + " ".join(f"{c[:12]:>12}" for c in COLUMNS))
+    print("iterations    samples_M " + " ".join(f"{c[:12]:>12}" for c in columns))
     for i in range(0, len(rows), chunk):
         block = rows[i : i + chunk]
         means = []
-        for c in COLUMNS:
+        for c in columns:
             vals = [float(r[c]) for r in block if r.get(c) not in (None, "")]
             means.append(f"{sum(vals) / len(vals):12.5g}" if vals else f"{'-':>12}")
         its = f"{block[0]['iteration']}-{block[-1]['iteration']}"
@@ -35,4 +38,9 @@ def main(path: str, chunk: int = 100, first: int = 0) -> None:
 
 if __name__ == "__main__":
     a = sys.argv[1:]
-    main(a[0], *(int(x) for x in a[1:]))
+    cols = COLUMNS
+    if "--cols" in a:
+        k = a.index("--cols")
+        cols = tuple(c for c in a[k + 1].split(",") if c)
+        del a[k : k + 2]
+    main(a[0], *(int(x) for x in a[1:]), columns=cols)
