@@ -118,15 +118,16 @@ def _write_outputs(args: EvalRunArgs, ev: Evaluation, table: list[dict]) -> None
     print(f"table: {out / 'eval.csv'}")
     tr, worlds = ev.trace, first_episodes(len(table), args.episodes)
     n = min(tr.steps, round(args.gait_window / tr.dt))  # the last seconds of each rollout
-    nan = float("nan")
-    titles = [
-        f"{r['command']:g} m/s: ran {nan if r['mean_speed'] is None else r['mean_speed']:.2f} "
-        f"m/s, ratio "
-        f"{float(ev.ratio[w]):.2f}, {float(ev.freq[w]):.2f} Hz, clock agreement "
-        f"{nan if r['clock_agreement'] is None else r['clock_agreement']:.2f}"
-        + (" (fell)" if bool(tr.fell[w]) else "")
-        for r, w in zip(table, worlds, strict=True)
-    ]
+
+    def title(r: dict, w: int) -> str:
+        ran, agree = (
+            float("nan") if r[k] is None else r[k] for k in ("mean_speed", "clock_agreement")
+        )
+        fell = " (fell)" if bool(tr.fell[w]) else ""
+        gait = f"ratio {float(ev.ratio[w]):.2f}, {float(ev.freq[w]):.2f} Hz"
+        return f"{r['command']:g} m/s: ran {ran:.2f} m/s, {gait}, clock agreement {agree:.2f}{fell}"
+
+    titles = [title(r, w) for r, w in zip(table, worlds, strict=True)]
     up = tr.alive[-n:, worlds, None]  # nothing drawn after a fall
     gait_figure(
         out / "gait.png", (tr.steps - n + 1) * tr.dt, tr.dt,
