@@ -85,8 +85,8 @@ def test_eval_run_json(random_policy: str, capsys) -> None:
 
 
 def test_eval_run_out_writes_the_table(random_policy: str, tmp_path, capsys) -> None:
-    """`--out DIR` writes eval.csv, the rows the JSON line prints, and gait.png; `--video`
-    needs `--out`,
+    """`--out DIR` writes eval.csv, the rows the JSON line prints, and gait.png; `--video` needs
+    `--out`,
     and an --out that is a file is refused before the rollout."""
     argv = ["eval", "run", "--policy", random_policy, "--speeds", "0,2", "--seconds", "1"]
     argv += ["--settle", "0.5", "--ramp", "0.5"]
@@ -106,6 +106,49 @@ def test_eval_run_out_writes_the_table(random_policy: str, tmp_path, capsys) -> 
     assert "--gait-window 0.0: allowed range (0, 60] s" in capsys.readouterr().err
     assert main([*argv, "--out", str(out / "eval.csv")]) == 2
     assert "exists and is not a folder" in capsys.readouterr().err
+
+
+def test_eval_run_gait_diagram_shows_each_speeds_first_episode(
+    random_policy: str, tmp_path, monkeypatch
+) -> None:
+    """gait.png draws world i * episodes of speed i over the last --gait-window seconds (time
+    axis from the first shown record's step), masked after a fall, titled with that world."""
+    import numpy as np
+
+    from cassie_dash.analysis import evaluate as E
+    from cassie_dash.analysis import figures
+
+    seen: dict = {}
+    real_eval, real_fig = E.run_evaluation, figures.gait_figure
+
+    def spy_eval(*a, **kw):
+        seen["ev"] = real_eval(*a, **kw)
+        return seen["ev"]
+
+    def spy_fig(path, t0, dt, stance, contact, titles):
+        seen.update(t0=t0, dt=dt, stance=stance, contact=contact, titles=titles)
+        real_fig(path, t0, dt, stance, contact, titles)
+
+    monkeypatch.setattr(E, "run_evaluation", spy_eval)
+    monkeypatch.setattr(figures, "gait_figure", spy_fig)
+    argv = ["eval", "run", "--policy", random_policy, "--speeds", "0,2", "--seconds", "2"]
+    argv += ["--settle", "0.5", "--ramp", "0.5", "--episodes", "2", "--gait-window", "0.5"]
+    assert main([*argv, "--out", str(tmp_path)]) == 0
+    ev, dt = seen["ev"], 0.025
+    tr = ev.trace
+    assert seen["dt"] == dt and seen["t0"] == pytest.approx((80 - 20 + 1) * dt)
+    assert seen["stance"].shape == seen["contact"].shape == (20, 2, 2)
+    stance = E.clock_stance(tr, ev.ratio)[-20:][:, [0, 2]]
+    contact = E.loaded(tr)[-20:][:, [0, 2]]
+    up = tr.alive[-20:][:, [0, 2], None]
+    assert not up.all()  # a world fell in the window: the mask is exercised
+    assert np.array_equal(seen["stance"], (stance & up).numpy())
+    assert np.array_equal(seen["contact"], (contact & up).numpy())
+    for k, w in enumerate([0, 2]):
+        assert f"ran {float(ev.world_speed[w]):.2f} m/s" in seen["titles"][k]
+        assert seen["titles"][k].endswith(" (fell)") == bool(tr.fell[w])
+    assert main([*argv, "--out", str(tmp_path), "--gait-window", "0.001"]) == 0
+    assert seen["stance"].shape[0] == 1  # at least the last step, never the whole run
 
 
 def test_eval_run_video_renders_each_speed(random_policy: str, tmp_path) -> None:

@@ -54,17 +54,18 @@ def test_the_table_matches_a_plain_recomputation(monkeypatch) -> None:
         return seen["trace"]
 
     monkeypatch.setattr(E, "rollout", spy)
-    rows = E.evaluate_run(
+    ev = E.run_evaluation(
         KickSome(), speeds, seconds=seconds, settle_s=settle, ramp_s=0.5, episodes=episodes,
         ratio_delta=delta, physics_dt=0.0025, nthread=1,
     )  # fmt: skip
+    rows = ev.rows
     tr, dt = seen["trace"], 0.025
     start, steps = round(settle / dt), round(seconds / dt)
     lo, hi = RunTaskConfig().ratio_range
     assert [r.command for r in rows] == speeds
     for i, v in enumerate(speeds):
         ratio = min(max(float(HandTuned()(torch.tensor([v]))[0]) + delta, lo), hi)
-        world_speeds, cots, agree = [], [], []
+        world_speeds, cots, agree, chance = [], [], [], []
         for w in range(i * episodes, (i + 1) * episodes):
             assert float(seen["cmd"][w]) == v
             assert float(seen["ratio"][w]) == pytest.approx(ratio)
@@ -73,15 +74,21 @@ def test_the_table_matches_a_plain_recomputation(monkeypatch) -> None:
                 world_speeds.append(sum(float(tr.base_vel[t, w, 0]) for t in up) / len(up))
             if not bool(tr.fell[w]):
                 cots.append(float(cost_of_transport(tr, start)[w]))
-            hits = 0
+            hits, n_stance, n_loaded = 0, [0, 0], [0, 0]
             for t in up:
                 for foot, shift in ((0, 0.0), (1, 0.5)):
                     phi = torch.tensor([(float(tr.phase[t, w]) + shift) % 1.0])
                     stance = 1.0 - float(clock.swing_indicator(phi, torch.tensor([ratio])))
                     loaded = float(tr.foot_force[t, w, foot, 2]) > 30.0
                     hits += (stance > 0.5) == loaded
+                    n_stance[foot] += stance > 0.5
+                    n_loaded[foot] += loaded
             if up:
                 agree.append(hits / (2 * len(up)))
+                sp = [(a / len(up), b / len(up)) for a, b in zip(n_stance, n_loaded, strict=True)]
+                chance.append(sum(a * b + (1 - a) * (1 - b) for a, b in sp) / 2)
+                assert float(ev.world_agreement[w]) == pytest.approx(agree[-1], abs=1e-6)
+                assert float(ev.world_speed[w]) == pytest.approx(world_speeds[-1], abs=1e-5)
         r = rows[i]
         mean_speed = sum(world_speeds) / len(world_speeds)
         assert r.mean_speed == pytest.approx(mean_speed, abs=1e-5)
@@ -95,8 +102,9 @@ def test_the_table_matches_a_plain_recomputation(monkeypatch) -> None:
             assert math.isnan(r.cot)
         if agree:
             assert r.clock_agreement == pytest.approx(sum(agree) / len(agree), abs=1e-6)
+            assert r.clock_chance == pytest.approx(sum(chance) / len(chance), abs=1e-6)
         else:
-            assert math.isnan(r.clock_agreement)
+            assert math.isnan(r.clock_agreement) and math.isnan(r.clock_chance)
     seen["fell"] = tr.fell.tolist()
     assert any(seen["fell"]) and not all(seen["fell"])  # both kinds of world were measured
 

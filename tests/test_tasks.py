@@ -675,9 +675,10 @@ def test_clock_agreement_counts_feet_loaded_as_the_clock_says() -> None:
     assert clock_agreement(swing, force).tolist() == [1.0, 0.0, 0.5, 0.5]
     env = RunTask(RunTaskConfig(num_envs=3, nthread=1, seed=2))
     for _ in range(5):
-        _, _, _, extras = env.step(
+        _, _, dones, extras = env.step(
             0.3 * torch.randn(3, 10, generator=torch.Generator().manual_seed(0))
         )
+    assert not bool(dones.any())  # no reset replaced the state the step logged
     st, hits = env._state, 0
     for w in range(3):
         for f in range(2):

@@ -41,6 +41,10 @@ if __name__ == "__main__":
     cols = COLUMNS
     if "--cols" in a:
         k = a.index("--cols")
+        if k + 1 >= len(a):
+            sys.exit("--cols needs a comma-separated list of columns, e.g. --cols fall_rate")
         cols = tuple(c for c in a[k + 1].split(",") if c)
         del a[k : k + 2]
+    if not a:
+        sys.exit(__doc__)
     main(a[0], *(int(x) for x in a[1:]), columns=cols)

@@ -45,7 +45,11 @@ class SpeedResult:
     """Mean |y| at the end [m]."""
     clock_agreement: float
     """Fraction of feet and alive steps after the settle where a foot's contact matches the
-    clock's stance (0.5 = chance; NaN if every world fell before the settle)."""
+    clock's stance (NaN if every world fell before the settle)."""
+    clock_chance: float
+    """The agreement a foot loaded as often but at random times would reach: s p + (1 - s)
+    (1 - p) for the clock's stance fraction s and the loaded fraction p (0.5 when either is
+    one half)."""
 
 
 @dataclass
@@ -60,6 +64,10 @@ class Evaluation:
     """(N,) swing ratio per world, offsets applied."""
     freq: torch.Tensor
     """(N,) stride frequency per world [Hz]."""
+    world_speed: torch.Tensor
+    """(N,) each world's mean forward speed over its alive steps after the settle [m/s]."""
+    world_agreement: torch.Tensor
+    """(N,) each world's clock agreement (the rows average these over episodes)."""
 
 
 def clock_stance(tr: Trace, ratio: torch.Tensor) -> torch.Tensor:
@@ -76,7 +84,7 @@ def loaded(tr: Trace) -> torch.Tensor:
 
 
 def evaluate_run(policy: ActorPolicy, speeds: list[float], **kw: Any) -> list[SpeedResult]:
-    """The table of `run_evaluation` (same arguments)."""
+    """The table of `run_evaluation` (the same keyword arguments)."""
     return run_evaluation(policy, speeds, **kw).rows
 
 
@@ -144,8 +152,11 @@ def run_evaluation(
     alive = tr.alive[start:].float()
     vx = (tr.base_vel[start:, :, 0] * alive).sum(0) / alive.sum(0)
     cot = cost_of_transport(tr, start)
-    match = (clock_stance(tr, ratio) == loaded(tr))[start:].float().mean(2)  # (T', N)
-    agree = (match * alive).sum(0) / alive.sum(0)  # a fallen robot's feet follow no clock
+    stance, load = clock_stance(tr, ratio)[start:], loaded(tr)[start:]  # (T', N, 2)
+    up = alive[..., None]  # a fallen robot's feet follow no clock
+    agree = ((stance == load).float() * up).sum(0).mean(-1) / alive.sum(0)
+    s_frac, p_frac = ((x.float() * up).sum(0) / up.sum(0) for x in (stance, load))
+    chance = (s_frac * p_frac + (1 - s_frac) * (1 - p_frac)).mean(-1)
     rows = []
     for i, v in enumerate(speeds):
         sl = slice(i * episodes, (i + 1) * episodes)
@@ -160,9 +171,10 @@ def run_evaluation(
                 cot=float(cot[sl][ok].nanmean()) if ok.any() else float("nan"),
                 lateral_drift=float(tr.base_pos[-1, sl, 1].abs().mean()),
                 clock_agreement=float(agree[sl].nanmean()),
+                clock_chance=float(chance[sl].nanmean()),
             )
         )
-    return Evaluation(rows, tr, env, ratio, freq)
+    return Evaluation(rows, tr, env, ratio, freq, vx, agree)
 
 
 def first_episodes(n_speeds: int, episodes: int) -> list[int]:

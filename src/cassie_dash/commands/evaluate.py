@@ -54,7 +54,8 @@ class EvalRunArgs:
     """Print one JSON object {"speeds": [...]} as the last line."""
     out: str | None = None
     """Folder to write eval.csv (the table), gait.png (each speed's first episode: the clock's
-    stance windows against the measured foot contact) and, with --video, the videos into."""
+    stance windows against the measured foot contact, titled with that episode's speed and
+    clock agreement) and, with --video, the videos into."""
     gait_window: float = 2.0
     """Seconds at the end of each rollout that gait.png shows."""
     video: bool = False
@@ -117,12 +118,10 @@ def _write_outputs(args: EvalRunArgs, ev: Evaluation, table: list[dict]) -> None
     atomic_write_text(out / "eval.csv", csv_text(table))
     print(f"table: {out / 'eval.csv'}")
     tr, worlds = ev.trace, first_episodes(len(table), args.episodes)
-    n = min(tr.steps, round(args.gait_window / tr.dt))  # the last seconds of each rollout
+    n = min(tr.steps, max(1, round(args.gait_window / tr.dt)))  # the last seconds of each run
 
-    def title(r: dict, w: int) -> str:
-        ran, agree = (
-            float("nan") if r[k] is None else r[k] for k in ("mean_speed", "clock_agreement")
-        )
+    def title(r: dict, w: int) -> str:  # the drawn world's own numbers (episode 0)
+        ran, agree = float(ev.world_speed[w]), float(ev.world_agreement[w])
         fell = " (fell)" if bool(tr.fell[w]) else ""
         gait = f"ratio {float(ev.ratio[w]):.2f}, {float(ev.freq[w]):.2f} Hz"
         return f"{r['command']:g} m/s: ran {ran:.2f} m/s, {gait}, clock agreement {agree:.2f}{fell}"

@@ -24,8 +24,10 @@ EXTRA_KEYS = {  # env log keys copied into metrics.csv when the task reports the
     "episode_settled_speed_error": "/metrics/episode_settled_speed_error",
     "diverged": "/metrics/diverged",  # worlds flagged per step, mean over the iteration
     "clock_agreement": "/metrics/clock_agreement",  # feet loaded as the clock says (RunTask)
-    "curriculum_top_fell": "/metrics/curriculum_top_fell",  # top-band episodes that fell
-    "curriculum_top_error": "/metrics/curriculum_top_error",  # settled error of those that ran
+    # of the episodes promotion judges (top band, settled): the fraction that fell, and the
+    # settled speed error of those that ran the whole episode
+    "curriculum_top_fell": "/metrics/curriculum_top_fell",
+    "curriculum_top_error": "/metrics/curriculum_top_error",
 }
 
 CSV_COLUMNS = (

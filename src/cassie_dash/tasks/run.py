@@ -275,7 +275,8 @@ class RunTask(CassieEnv):
         top = (self.speed_cmd[ids] > self.speed_max - c.curriculum_band) & measured
         full = self.episode_length_buf[ids] >= self.max_episode_length
         if bool(top.any()):
-            # why promotion waits: top-band episodes that fell, and the error of those that ran
+            # why promotion waits, over the episodes it judges (top band, settled): the fraction
+            # that fell, and the settled error of those that ran the whole episode
             log["/metrics/curriculum_top_fell"] = (~full[top]).float().mean()
             if bool((top & full).any()):
                 log["/metrics/curriculum_top_error"] = err[top & full].mean()
