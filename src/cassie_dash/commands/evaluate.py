@@ -60,7 +60,8 @@ class EvalRunArgs:
     """Seconds at the end of each rollout that gait.png shows."""
     video: bool = False
     """Render each speed's first episode to OUT/speed_<i>_<v>ms.mp4 (needs --out, ffmpeg and
-    MUJOCO_GL=egl without a display): time, speed and command, gait and x on every frame."""
+    MUJOCO_GL=egl without a display): time, speed and command, gait, each foot's clock phase
+    (stance/swing) and load (on/off), and x on every frame."""
 
 
 def _checked_speeds(args: EvalRunArgs) -> list[float]:
@@ -127,32 +128,46 @@ def _write_outputs(args: EvalRunArgs, ev: Evaluation, table: list[dict]) -> None
         return f"{r['command']:g} m/s: ran {ran:.2f} m/s, {gait}, clock agreement {agree:.2f}{fell}"
 
     titles = [title(r, w) for r, w in zip(table, worlds, strict=True)]
+    stance, load = clock_stance(tr, ev.ratio), loaded(tr)
     up = tr.alive[-n:, worlds, None]  # nothing drawn after a fall
     gait_figure(
         out / "gait.png", (tr.steps - n + 1) * tr.dt, tr.dt,
-        (clock_stance(tr, ev.ratio)[-n:, worlds] & up).numpy(),
-        (loaded(tr)[-n:, worlds] & up).numpy(), titles,
+        (stance[-n:, worlds] & up).numpy(), (load[-n:, worlds] & up).numpy(), titles,
     )  # fmt: skip
     print(f"gait diagram: {out / 'gait.png'}")
     if not args.video:
         return
     for k, w in enumerate(worlds):
         qpos = tr.qpos[:, k].numpy().astype("float64")
-        vx, cmd, alive = tr.base_vel[:, w, 0], tr.speed_cmd[:, w], tr.alive[:, w]
-        ratio, freq = float(ev.ratio[w]), float(ev.freq[w])
-
-        def text(t: int, vx=vx, cmd=cmd, alive=alive, ratio=ratio, freq=freq, qpos=qpos):
-            fell = "" if alive[t] else "   fell"
-            return [
-                f"time  {(t + 1) * tr.dt:6.2f} s",
-                f"speed {vx[t]:5.2f} m/s (command {cmd[t]:.2f})",
-                f"gait  ratio {ratio:.2f}, {freq:.2f} Hz",
-                f"x     {qpos[t, 0]:6.1f} m{fell}",
-            ]
-
         path = out / f"speed_{k}_{table[k]['command']:g}ms.mp4"
+        text = _frame_text(ev, w, qpos, stance[:, w], load[:, w])
         frames = render(ev.env.sim.model_of(w), qpos, text, path, tr.dt, progress=True)
         print(f"video: {path} ({frames} frames)")
+
+
+def _frame_text(ev: Evaluation, w: int, qpos, stance, load):
+    """The overlay of world w's video frame t: time, speed and command, gait, the clock's
+    phase of each foot against its load, x."""
+    tr = ev.trace
+    vx, cmd, alive = tr.base_vel[:, w, 0], tr.speed_cmd[:, w], tr.alive[:, w]
+    gait = f"gait  ratio {float(ev.ratio[w]):.2f}, {float(ev.freq[w]):.2f} Hz"
+
+    def feet(t: int) -> str:
+        return "  ".join(
+            f"{side} {'stance' if stance[t, f] else 'swing'}/{'on' if load[t, f] else 'off'}"
+            for f, side in enumerate("LR")
+        )
+
+    def text(t: int) -> list[str]:
+        return [
+            f"time  {(t + 1) * tr.dt:6.2f} s",
+            f"speed {vx[t]:5.2f} m/s (command {cmd[t]:.2f})",
+            gait,
+            f"clock/load  {feet(t)}",
+            f"x     {qpos[t, 0]:6.1f} m" + ("" if alive[t] else "   fell"),
+        ]
+
+    return text
 
 
 @command("eval run", "evaluate a running policy per commanded speed")
