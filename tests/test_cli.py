@@ -410,3 +410,33 @@ def test_train_run_stops_at_its_time_budget_and_resumes(tmp_path, capsys, backen
         for col in ("speed_max", "curriculum_score", "diverged", "forward_speed"):
             assert last[col] != "" and math.isfinite(float(last[col])), col
         assert float(last["diverged"]) == 0.0
+
+
+def test_eval_video_overlay_names_each_foots_clock_and_load(random_policy: str) -> None:
+    """A video frame's overlay: the step's time, speed and command, the gait, and per foot the
+    clock's phase (stance/swing) against its load (on/off), as the trace records them."""
+    from cassie_dash.analysis import evaluate as E
+    from cassie_dash.commands.evaluate import _frame_text
+    from cassie_dash.learn.policy import Policy
+
+    ev = E.run_evaluation(
+        Policy.load(random_policy), [1.0], seconds=1.0, settle_s=0.5, ramp_s=0.5,
+        physics_dt=0.0025, nthread=1, record_qpos=[0],
+    )  # fmt: skip
+    tr = ev.trace
+    stance, load = E.clock_stance(tr, ev.ratio)[:, 0], E.loaded(tr)[:, 0]
+    text = _frame_text(ev, 0, tr.qpos[:, 0].numpy(), stance, load)
+    for t in range(tr.steps):
+        lines = text(t)
+        assert lines[0] == f"time  {(t + 1) * 0.025:6.2f} s"
+        assert (
+            lines[1] == f"speed {tr.base_vel[t, 0, 0]:5.2f} m/s (command {tr.speed_cmd[t, 0]:.2f})"
+        )
+        want = [
+            f"{s} {'stance' if stance[t, f] else 'swing'}/{'on' if load[t, f] else 'off'}"
+            for f, s in enumerate("LR")
+        ]
+        assert lines[3] == "clock/load  " + "  ".join(want)
+        assert lines[4].endswith("fell") != bool(tr.alive[t, 0])
+    seen = {(bool(stance[t, 0]), bool(load[t, 0])) for t in range(tr.steps)}
+    assert len(seen) >= 2  # the clock moved or the foot did: the line is not constant
