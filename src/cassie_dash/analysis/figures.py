@@ -20,6 +20,7 @@ import torch
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from cassie_dash.analysis.events import runs
 from cassie_dash.gait.schedule import HandTuned, Polynomial
 from cassie_dash.io import atomic_write, atomic_write_text
 
@@ -158,8 +159,7 @@ def mechanics_figure(
 
 def _runs(mask: np.ndarray, t0: float, dt: float) -> list[tuple[float, float]]:
     """(start, width) in seconds of each run of True in a 1-D mask sampled every dt from t0."""
-    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
-    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    starts, ends = runs(mask)
     return [(t0 + a * dt, (b - a) * dt) for a, b in zip(starts, ends, strict=True)]
 
 
