@@ -21,6 +21,7 @@ from cassie_dash.learn.bench import bench_train
 from cassie_dash.learn.checkpoint import load_checkpoint
 from cassie_dash.learn.config import PPOConfig, TrainConfig, to_rsl_rl
 from cassie_dash.learn.export import OnnxPolicy
+from cassie_dash.learn.metrics import EpisodeStats
 from cassie_dash.learn.policy import Policy, export_policy
 from cassie_dash.learn.runner import Runner
 
@@ -427,3 +428,47 @@ def test_std_parameter_is_projected_into_its_range(tmp_path: Path) -> None:
     assert (d.std_param < 0.2).all()  # built below the floor
     runner.learn()
     assert ((d.std_param >= 0.2 - 1e-7) & (d.std_param <= 1.0)).all()
+
+
+def test_episode_metrics_weigh_each_episode_once() -> None:
+    # per-episode values arrive as vectors of the episodes that ended on a step; one fall on
+    # one step and 20 time-outs on the next is 1 fall in 21 episodes, not half
+    stats = EpisodeStats(4, "cpu")
+    zeros = torch.zeros(4)
+
+    def step(log: dict) -> None:
+        stats.step(zeros, zeros, {"log": log})
+
+    step({"/metrics/curriculum_top_fell": torch.ones(1), "/metrics/fall_rate": torch.tensor(0.5)})
+    step({"/metrics/curriculum_top_fell": torch.zeros(20), "/metrics/fall_rate": 0.0})
+    step({"/metrics/fall_rate": torch.tensor(math.nan), "/metrics/x": torch.tensor([math.inf])})
+    log = stats.pop_log()
+    assert log["/metrics/curriculum_top_fell"] == pytest.approx(1 / 21)
+    assert log["/metrics/fall_rate"] == pytest.approx(0.25)  # per-step values: once a step
+    assert "/metrics/x" not in log  # nothing finite logged
+    assert stats.pop_log() == {}
+
+
+def test_an_update_that_leaves_a_weight_non_finite_stops_before_it_is_saved(
+    tmp_path: Path,
+) -> None:
+    # the env zeroes NaN actions, so a NaN policy would otherwise run (and be saved) silently
+    ppo = small_ppo()  # saves every 2 iterations
+    runner = Runner(ReachEnv(), ppo, train_cfg(tmp_path, 6 * 8 * ppo.num_steps_per_env))
+    update, calls = runner.alg.update, []
+
+    def poisoned() -> dict:
+        losses = update()
+        calls.append(1)
+        if len(calls) == 3:
+            with torch.no_grad():
+                next(runner.alg.critic.parameters()).fill_(math.nan)
+        return losses
+
+    runner.alg.update = poisoned
+    with pytest.raises(FloatingPointError, match=r"iteration 3: .*critic parameter .*model_000002"):
+        runner.learn()
+    ckpt = load_checkpoint(tmp_path / "latest.pt")
+    assert ckpt["iteration"] == 2
+    assert all(torch.isfinite(v).all() for v in ckpt["critic_state_dict"].values())
+    assert [int(r["iteration"]) for r in read_csv(tmp_path / "metrics.csv")] == [1, 2]

@@ -515,16 +515,17 @@ def test_curriculum_promotes_on_good_top_speed_episodes_only() -> None:
     ids = torch.arange(8)
     env.speed_cmd[:] = 1.4
     env.episode_length_buf[:] = env.max_episode_length
+    ran = torch.ones(8, dtype=torch.bool)  # every episode ran to its time limit
     settled = env.max_episode_length - 80  # steps after the 2 s settle
     env.ep_settled_steps[:] = settled
     env.ep_settled_err[:] = 5.0 * settled  # bad tracking: no promotion
     for _ in range(20):
-        env._log_episode_end(ids, {})
+        env._log_episode_end(ids, ran, {})
     assert env.speed_max == 1.5
     env.ep_settled_steps[:] = 0  # no settled step at all: no evidence either way
     env.ep_settled_err[:] = 0.0
     for _ in range(20):
-        env._log_episode_end(ids, {})
+        env._log_episode_end(ids, ran, {})
     assert env.speed_max == 1.5
     # a slow start (large whole-episode error) does not block a promotion: the settled error
     # is what counts
@@ -533,7 +534,7 @@ def test_curriculum_promotes_on_good_top_speed_episodes_only() -> None:
     env.ep_settled_err[:] = 0.1 * settled  # good tracking near the top
     calls = 0
     while env.speed_max == 1.5 and calls < 50:
-        env._log_episode_end(ids, {})
+        env._log_episode_end(ids, ran, {})
         calls += 1
     assert env.speed_max == 1.75 and calls >= 4  # one promotion, after sustained evidence
     state = env.task_state()
@@ -696,11 +697,29 @@ def test_curriculum_logs_why_promotion_waits() -> None:
     env.episode_length_buf[:] = torch.tensor([full, full, full - 10, 5, full, 5])
     env.ep_settled_steps[:] = 100.0
     env.ep_settled_err[:] = torch.tensor([10.0, 30.0, 50.0, 70.0, 90.0, 90.0])
+    timed_out = env.episode_length_buf >= full
+    timed_out[0] = False  # fell on the very last step: a fall, though it lasted full length
     log: dict = {}
-    env._log_episode_end(ids, log)
-    assert float(log["/metrics/curriculum_top_fell"]) == pytest.approx(2 / 4)
-    assert float(log["/metrics/curriculum_top_error"]) == pytest.approx((0.1 + 0.3) / 2)
+    env._log_episode_end(ids, timed_out, log)
+    # one value per judged episode (the trainer weighs each episode once)
+    assert log["/metrics/curriculum_top_fell"].tolist() == [1.0, 0.0, 1.0, 1.0]
+    assert log["/metrics/curriculum_top_error"].tolist() == pytest.approx([0.3])
+    assert log["/metrics/episode_settled_speed_error"].numel() == 6
     log = {}
-    env._log_episode_end(torch.tensor([3, 4]), log)  # a top-band fall and a slow episode
-    assert float(log["/metrics/curriculum_top_fell"]) == 1.0
+    env._log_episode_end(torch.tensor([3, 4]), timed_out[[3, 4]], log)  # a fall, a slow one
+    assert log["/metrics/curriculum_top_fell"].tolist() == [1.0]
     assert "/metrics/curriculum_top_error" not in log  # none ran the whole episode
+
+
+def test_an_episode_is_judged_on_its_own_command_when_resampled_on_its_last_step() -> None:
+    """The finished episodes' metrics come before the commands change: a new command drawn on
+    an episode's last step (which zeroes its settled counters) does not drop it from judging."""
+    cfg = RunTaskConfig(num_envs=4, nthread=1, curriculum=True, curriculum_start=2.0)
+    env = RunTask(replace(cfg, resample_prob=1.0))  # every world draws a new command each step
+    env.speed_cmd[:] = env.speed_target[:] = 1.9  # in the top band (1.25, 2.0]
+    env.episode_length_buf[:] = env.max_episode_length - 1  # this step ends every episode
+    env.ep_settled_steps[:] = 100.0
+    env.ep_settled_err[:] = 10.0
+    _, _, dones, extras = env.step(torch.zeros(4, 10))
+    assert bool(dones.all())
+    assert extras["log"]["/metrics/curriculum_top_fell"].numel() == 4

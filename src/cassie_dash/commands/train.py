@@ -83,8 +83,9 @@ class _TrainArgs:
     """At a fresh start, seeded random episode clocks, so that time-outs do not all fall due
     in one iteration (rsl_rl's init_at_random_ep_len)."""
     check_for_nan: bool = True
-    """Stop with an error if the task hands the learner a NaN observation or reward: a check
-    that the task's own guard (a diverging world is flagged, reset and its NaN zeroed) held."""
+    """Stop with an error if the task hands the learner a NaN observation or reward (a check
+    that the task's own guard held: a diverging world is flagged, reset and its NaN zeroed), or
+    an update leaves a loss or weight non-finite (nothing is saved from it)."""
     ppo: PPOConfig = field(default_factory=campaign_ppo)
     """PPO config, e.g. --ppo.learning-rate 1e-4."""
 

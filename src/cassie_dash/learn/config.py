@@ -194,7 +194,8 @@ class TrainConfig:
     init_at_random_ep_len: bool = False
     """At a fresh start, randomize ``env.episode_length_buf`` (seeded) to desync time-outs."""
     check_for_nan: bool = True
-    """Raise if the env returns NaN observations/rewards."""
+    """Raise if the env returns NaN observations/rewards, or an update leaves a loss or a
+    weight non-finite (before anything is saved from it)."""
     extra: dict[str, Any] = field(default_factory=dict)
     """Free-form JSON-able notes stored with the run."""
 

@@ -52,10 +52,16 @@ CSV_COLUMNS = (
 )
 
 
-def _scalar(value: Any) -> float:
+def _sum_count(value: Any) -> tuple[float, int]:
+    """A log value's finite sum and how many values it holds: a 0-d tensor or a number counts
+    once, a vector once per element (per-episode values: each ended episode weighs the same,
+    however many end on one step)."""
     if isinstance(value, torch.Tensor):
-        return float(value.detach().float().mean()) if value.numel() else math.nan
-    return float(value)
+        v = value.detach().float().reshape(-1)
+        v = v[torch.isfinite(v)]
+        return float(v.sum()), int(v.numel())
+    v = float(value)
+    return (v, 1) if math.isfinite(v) else (0.0, 0)
 
 
 class EpisodeStats:
@@ -81,13 +87,15 @@ class EpisodeStats:
             self._ret[done] = 0.0
             self._len[done] = 0.0
         for key, value in (extras.get("log") or {}).items():
-            v = _scalar(value)
-            if math.isfinite(v):
+            v, n = _sum_count(value)
+            if n:
                 self._log_sum[key] = self._log_sum.get(key, 0.0) + v
-                self._log_n[key] = self._log_n.get(key, 0) + 1
+                self._log_n[key] = self._log_n.get(key, 0) + n
 
     def pop_log(self) -> dict[str, float]:
-        """Means of the env log over the steps since the last call."""
+        """Means of the env log since the last call: a per-step value (0-d) weighs once a step,
+        a vector once an element (the tasks log per-episode values as vectors of the episodes
+        that ended, so a step on which many time out together does not weigh as one)."""
         out = {k: self._log_sum[k] / self._log_n[k] for k in self._log_sum}
         self._log_sum.clear()
         self._log_n.clear()

@@ -173,6 +173,21 @@ class MirrorPPO(PPO):
             losses["mirror"] = losses.pop("symmetry")
         return losses
 
+    def nonfinite(self, losses: dict[str, float]) -> str | None:
+        """What an update left non-finite (a loss, or an actor/critic parameter), else None.
+
+        The env zeroes non-finite actions, observations and rewards before the learner sees
+        them, so a policy whose weights went NaN would otherwise train on silently (zero actions)
+        and be checkpointed."""
+        for name, value in losses.items():
+            if not torch.isfinite(torch.as_tensor(value)).all():
+                return f"loss {name}={value}"
+        for part, module in (("actor", self.get_policy()), ("critic", self.critic)):
+            for name, param in module.named_parameters():
+                if not bool(torch.isfinite(param).all()):
+                    return f"{part} parameter {name}"
+        return None
+
     def project_std(self) -> None:
         """Keep the learned std parameter inside its clamp range after each update.
 

@@ -157,6 +157,12 @@ class Runner:
             alg.compute_returns(obs)
         torch.set_num_threads(self._update_threads)
         losses = alg.update()
+        if nan_check and (bad := alg.nonfinite(losses)) is not None:
+            raise FloatingPointError(
+                f"iteration {self.iteration + 1}: the PPO update left {bad} non-finite; nothing "
+                f"was saved from it (last checkpoint: {self.last_checkpoint}); resume from there, "
+                "e.g. with a lower --ppo.learning-rate"
+            )
         t2 = perf_counter()
         self._obs = obs
         self.iteration += 1

@@ -7,8 +7,10 @@ Order of operations inside one policy step (`step`):
   3. read sensors; advance the gait clock by freq * dt (task hook `_advance`);
   4. build the `TaskState`; reward (manager), terminations (a fall subtracts `fall_penalty`),
      time-outs;
-  5. resample commands / gait parameters where due (task hook `_resample`);
-  6. reset finished worlds (randomize dynamics, restore a start state), re-read, and build the
+  5. per-episode metrics of the worlds that finished (task hook `_log_episode_end`), before
+     any command changes, so each episode is judged on the command it ran;
+  6. resample commands / gait parameters where due (task hook `_resample`);
+  7. reset finished worlds (randomize dynamics, restore a start state), re-read, and build the
      observations, so a reset world's first observation is its new state.
 Subclasses supply the start states, the reward terms and the task part of the observation.
 """
@@ -195,8 +197,9 @@ class CassieEnv:
         """(N, task_obs_dim) appended to the actor's robot state."""
         return torch.zeros(self.num_envs, 0, device=self.device)
 
-    def _log_episode_end(self, ids: torch.Tensor, log: dict) -> None:
-        """Add per-episode metrics for worlds `ids` that just finished."""
+    def _log_episode_end(self, ids: torch.Tensor, timed_out: torch.Tensor, log: dict) -> None:
+        """Add per-episode metrics for worlds `ids` that just finished (`timed_out`: (len(ids),)
+        bool, ran to the time limit rather than falling), as vectors of one value per episode."""
 
     # --- VecEnv contract -------------------------------------------------------------------
     @property
@@ -236,16 +239,17 @@ class CassieEnv:
         self.ep_return += reward
         time_out = (self.episode_length_buf >= self.max_episode_length) & ~fell
         self._track(st, log)
-        # 5. commands
-        self._resample()
-        # 6. resets, then observations
         dones = fell | time_out
         log["/metrics/fall_rate"] = fell.float().mean()
         log["/metrics/diverged"] = st.diverged.float().sum()
-        if self.auto_reset and bool(dones.any()):
-            ids = dones.nonzero().squeeze(-1)
-            self._log_episode_end(ids, log)
-            log["/metrics/episode_return"] = self.ep_return[ids].mean()
+        ids = dones.nonzero().squeeze(-1) if self.auto_reset and bool(dones.any()) else None
+        if ids is not None:  # 5. the finished episodes' metrics, on the commands they ran
+            self._log_episode_end(ids, time_out[ids], log)
+            log["/metrics/episode_return"] = self.ep_return[ids]  # one value per episode
+        # 6. commands
+        self._resample()
+        # 7. resets, then observations
+        if ids is not None:
             self._reset(ids)
             st = self._make_state(self.sim.read())
         self._state = st

@@ -259,27 +259,29 @@ class RunTask(CassieEnv):
         self.speed_max = min(max(saved, floor), top) if self.cfg.curriculum else self.speed_max
         self.curriculum_score = float(state.get("curriculum_score", 0.0)) if saved >= floor else 0.0
 
-    def _log_episode_end(self, ids: torch.Tensor, log: dict) -> None:
+    def _log_episode_end(self, ids: torch.Tensor, timed_out: torch.Tensor, log: dict) -> None:
+        # one value per episode (vectors): the trainer's means weigh every episode the same
         steps = self.episode_length_buf[ids].clamp(min=1).float()
         err = self.ep_speed_err[ids] / steps
-        log["/metrics/episode_speed_error"] = err.mean()
+        log["/metrics/episode_speed_error"] = err
         n_set = self.ep_settled_steps[ids]
         measured = n_set > 0
         if bool(measured.any()):
-            settled_err = self.ep_settled_err[ids][measured] / n_set[measured]
-            log["/metrics/episode_settled_speed_error"] = settled_err.mean()
+            log["/metrics/episode_settled_speed_error"] = (
+                self.ep_settled_err[ids][measured] / n_set[measured]
+            )
         c = self.cfg
         if not c.curriculum or self.fixed_commands is not None:
             return
         err = self.ep_settled_err[ids] / n_set.clamp(min=1.0)
         top = (self.speed_cmd[ids] > self.speed_max - c.curriculum_band) & measured
-        full = self.episode_length_buf[ids] >= self.max_episode_length
+        full = timed_out  # ran to the time limit: did not fall
         if bool(top.any()):
             # why promotion waits, over the episodes it judges (top band, settled): the fraction
             # that fell, and the settled error of those that ran the whole episode
-            log["/metrics/curriculum_top_fell"] = (~full[top]).float().mean()
+            log["/metrics/curriculum_top_fell"] = (~full[top]).float()
             if bool((top & full).any()):
-                log["/metrics/curriculum_top_error"] = err[top & full].mean()
+                log["/metrics/curriculum_top_error"] = err[top & full]
             good = ((err[top] < c.curriculum_error) & full[top]).float()
             # running score over recent top-speed episodes, so one lucky batch cannot promote
             k = good.numel()

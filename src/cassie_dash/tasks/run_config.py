@@ -67,9 +67,10 @@ class RunTaskConfig(EnvConfig):
     curriculum_error: float = 0.35
     """Promote when the mean speed error of episodes near the top speed is below this [m/s]."""
     curriculum_settle_s: float = 2.0
-    """Promotion judges the speed error only once a command has been held this long, as the
+    """Promotion judges an episode only once its last command has been held this long, as the
     evaluation does: episodes start slower than their command and commands change mid-episode,
-    and the ramp to a higher command alone would keep the whole-episode error high [s]."""
+    and the ramp to a higher command alone would keep the whole-episode error high. An episode
+    that ends sooner (a fall within this time included) is not judged either way [s]."""
     curriculum_band: float = 0.75
     """Width of the top band [v_max - band, v_max] whose episodes judge promotion [m/s]."""
     frontier_prob: float = 0.3
