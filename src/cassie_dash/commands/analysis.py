@@ -1,6 +1,7 @@
-"""`cassie-dash search` (gait-parameter search) and `cassie-dash mechanics` (vs human running).
+"""`cassie-dash search` (gait-parameter search), `cassie-dash mechanics` (vs human running) and
+`cassie-dash curves` (learning curves of training runs).
 
-Both take the policy through `--policy`, or as an object through the Python API
+search and mechanics take the policy through `--policy`, or as an object through the Python API
 (`search_main(argv, policy=...)`, `mechanics_main(argv, policy=...)`), which tests use.
 Bad input prints `error: ...` and exits 2.
 """
@@ -10,10 +11,11 @@ from __future__ import annotations
 import sys
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 import tyro
 
+from cassie_dash.analysis.curves import DEFAULT_COLUMNS
 from cassie_dash.analysis.mechanics import MechanicsConfig
 from cassie_dash.analysis.search import SearchConfig
 from cassie_dash.cli import command, emit_json
@@ -221,3 +223,70 @@ def search_cmd(argv: list[str], prog: str) -> int:
 @command("mechanics", "running mechanics vs human running, with a figure")
 def mechanics_cmd(argv: list[str], prog: str) -> int:
     return mechanics_main(argv, prog)
+
+
+@dataclass
+class CurvesArgs:
+    """Learning curves of training runs side by side: one panel per metrics.csv column, one
+    line per run, binned means along samples, iterations or wall-clock hours."""
+
+    runs: tyro.conf.Positional[list[str]]
+    """Runs: a run folder or its metrics.csv, each optionally as NAME=PATH (the legend label;
+    default: the folder's name)."""
+    cols: list[str] = field(default_factory=lambda: list(DEFAULT_COLUMNS))
+    """metrics.csv columns to draw, one panel each."""
+    x: Literal["samples", "iteration", "hours"] = "samples"
+    """x axis: samples [M], PPO iterations, or wall-clock hours."""
+    bin: float | None = None
+    """Bin width in the x axis' unit (M samples, iterations, hours); default: 1/100 of the
+    longest run."""
+    x_max: float | None = None
+    """Draw the x axis up to this value (e.g. 70 to compare runs over their first 70M
+    samples); default: the longest run."""
+    marks: list[float] = field(default_factory=list)
+    """Also print each run's means at these x values (within half a bin), e.g. 10 20 40."""
+    out: str = "runs/curves.png"
+    """Output figure (PNG)."""
+    json: bool = False
+    """Print one JSON object (the figure's path, the marks' rows) as the last line."""
+
+
+def curves_main(argv: list[str], prog: str = "cassie-dash curves") -> int:
+    """Parse, draw the curves, print the table at the marks (and JSON); returns the exit code."""
+    from cassie_dash.analysis.curves import curve_table, curves_figure, load_curve
+
+    try:
+        args = tyro.cli(CurvesArgs, args=argv, prog=prog)
+        if not args.runs:
+            raise ValueError("no runs given: pass run folders or metrics.csv files")
+        for flag, v in (("--bin", args.bin), ("--x-max", args.x_max)):
+            if v is not None and not v > 0:
+                raise ValueError(f"{flag} {v}: must be > 0")
+        check_out(args.out, "file")
+        curves = []
+        for spec in args.runs:
+            name, sep, path = spec.partition("=")
+            curves.append(load_curve(path, name) if sep else load_curve(spec))
+        curves_figure(args.out, curves, args.cols, args.x, args.bin, args.x_max)
+        rows = curve_table(curves, args.cols, args.marks, args.x, args.bin, args.x_max)
+    except ValueError as e:
+        return _fail(e)
+    print(f"figure: {args.out}")
+    if rows:
+        print(" ".join(f"{c[:14]:>14}" for c in (args.x, "run", *args.cols)))
+        for r in rows:
+            print(" ".join(f"{_cell_text(r[c]):>14}" for c in (args.x, "run", *args.cols)))
+    if args.json:
+        emit_json(
+            {"figure": args.out, "rows": [{k: _plain(v) for k, v in r.items()} for r in rows]}
+        )
+    return 0
+
+
+def _cell_text(v: Any) -> str:
+    return f"{v:.4g}" if isinstance(v, float) else str(v)[:14]
+
+
+@command("curves", "learning curves of training runs side by side (metrics.csv), a figure")
+def curves_cmd(argv: list[str], prog: str) -> int:
+    return curves_main(argv, prog)
