@@ -8,8 +8,8 @@ import math
 import pytest
 import torch
 
+from cassie_dash.analysis.stats import wilson
 from cassie_dash.dash.splits import crossing_times, split_marks
-from cassie_dash.dash.studies import wilson
 from cassie_dash.dash.trials import splits_of, summarize
 
 from .dash_fakes import CFG, DT, PHASES, FakeEnv, FakePolicy, run_fake
@@ -28,7 +28,7 @@ def test_mcnemar_p_against_enumeration(b: int, c: int) -> None:
     at least as lopsided as the observed one (two-sided, capped at 1)."""
     from itertools import product
 
-    from cassie_dash.dash.studies import mcnemar_p
+    from cassie_dash.analysis.stats import mcnemar_p
 
     n, k = b + c, min(b, c)
     extreme = sum(1 for s in product((0, 1), repeat=n) if min(sum(s), n - sum(s)) <= k)

@@ -5,6 +5,7 @@ from cassie_dash.commands import (  # noqa: F401
     bench,
     dash,
     evaluate,
+    factors,
     phases,
     ship,
     train,

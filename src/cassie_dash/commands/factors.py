@@ -1,0 +1,109 @@
+"""`cassie-dash eval factors`: which randomized factor makes a running policy fall.
+
+Bad input prints one `error: ...` line on stderr and exits 2.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+from typing import Literal
+
+from cassie_dash.cli import _table, command, emit_json
+from cassie_dash.commands.common import guarded, parse
+from cassie_dash.sim.randomize import RandomizationConfig
+
+
+@dataclass
+class EvalFactorsArgs:
+    """Fall rates of a running policy with each randomized factor drawn alone and with all but
+    one (paired worlds: the same robots but for the varied factor; McNemar's p per variant
+    against its reference)."""
+
+    policy: str = "policies/run"
+    """Policy folder, policy.pt or training checkpoint."""
+    speeds: str = "4"
+    """Comma-separated speed commands [m/s]."""
+    mode: Literal["both", "alone", "without"] = "both"
+    """`alone`: each factor drawn, the others nominal (against `noise only`); `without`: all
+    drawn but one (against `all`); `both`."""
+    episodes: int = 32
+    """Randomized worlds per speed and variant."""
+    seconds: float = 10.0
+    """Episode length [s]."""
+    settle: float = 3.0
+    """Settling time excluded from the mean speed [s]."""
+    ramp: float = 2.0
+    """Time to ramp the command from 0 to the target [s]."""
+    randomization: RandomizationConfig = RandomizationConfig()
+    """The ranges of `all` (today's training defaults unless set); each variant takes a
+    factor's range from here or sets it nominal."""
+    schedule: str = "hand"
+    """Gait schedule: hand, optimized (cubic fit), table or a JSON file."""
+    physics_dt: float = 0.0005
+    """Physics step [s] of the evaluation (2 kHz)."""
+    seed: int = 0
+    """Seed of the randomized robots and the noise (the same for every variant: paired)."""
+    out: str | None = None
+    """CSV file to write the table to."""
+    json: bool = False
+    """Print one JSON object {"rows": [...]} as the last line."""
+
+
+def _speeds(text: str) -> list[float]:
+    try:
+        return [float(s) for s in text.split(",")]
+    except ValueError:
+        raise ValueError(
+            f"--speeds {text!r}: expected comma-separated numbers, e.g. 3.5,4"
+        ) from None
+
+
+@command(
+    "eval factors", "which randomized factor makes a running policy fall (alone / all but one)"
+)
+def eval_factors_cmd(argv: list[str], prog: str) -> int:
+    args = parse(EvalFactorsArgs, argv, prog)
+    return guarded(lambda: _run(args))
+
+
+def _run(args: EvalFactorsArgs) -> int:
+    from rich.progress import Progress
+
+    from cassie_dash.analysis.factors import drawn_factors, factor_study, variants
+    from cassie_dash.gait.schedule import resolve
+    from cassie_dash.io import atomic_write_text, check_out, csv_text
+    from cassie_dash.learn.interface import say_randomization
+    from cassie_dash.learn.policy import Policy
+
+    speeds = _speeds(args.speeds)
+    if not 1 <= args.episodes <= 10_000:
+        raise ValueError(f"--episodes {args.episodes}: allowed range [1, 10000]")
+    if not args.randomization.enabled:
+        raise ValueError("--randomization.no-enabled: the study always randomizes; set ranges")
+    if not drawn_factors(args.randomization):
+        raise ValueError("every --randomization range is nominal: nothing to vary")
+    if args.out is not None:
+        check_out(args.out, "file")
+    modes = ("alone", "without") if args.mode == "both" else (args.mode,)
+    policy = Policy.load(args.policy)
+    say_randomization(policy, args.randomization)
+    n = len(variants(args.randomization, modes))
+    with Progress(transient=True) as bar:
+        task = bar.add_task("variants", total=n)
+
+        def step(i: int, label: str) -> None:
+            bar.update(task, completed=i, description=label)
+
+        rows = factor_study(
+            policy, speeds, args.randomization, modes, episodes=args.episodes, seed=args.seed,
+            on_variant=step, seconds=args.seconds, settle_s=args.settle, ramp_s=args.ramp,
+            schedule=resolve(args.schedule), physics_dt=args.physics_dt,
+        )  # fmt: skip
+    _table([{k: v for k, v in r.items() if k != "fell_fraction"} for r in rows])
+    if args.out is not None:
+        atomic_write_text(args.out, csv_text(rows))
+        print(f"table: {args.out}", file=sys.stderr)
+    if args.json:
+        emit_json({"policy": args.policy, "episodes": args.episodes, "rows": rows})
+    return 0
