@@ -94,6 +94,12 @@ def test_randomized_dash_writes_each_trials_robot(policies, tmp_path, capsys) ->
     assert all(0.8 <= f <= 1.2 for f in friction) and len(set(friction)) == 3
     assert all(0.75 <= float(r["mass"]) <= 1.25 for r in rows)
     assert all(0.9 <= float(r["efficiency"]) <= 1.0 for r in rows)
+    # a nominal rerun into the same folder: the --dr run's robots.csv would read as its own
+    (out / "notes.txt").write_text("mine")
+    capsys.readouterr()
+    assert main([*argv, *SHORT, "--trials", "1", "--out", str(out)]) == 0
+    assert not (out / "robots.csv").exists() and (out / "notes.txt").read_text() == "mine"
+    assert f"removed stale {out / 'robots.csv'}" in capsys.readouterr().out
 
 
 def test_robot_rows_mass_is_the_whole_robots_mass_ratio() -> None:
@@ -406,3 +412,25 @@ def test_the_shipped_standing_policy_names_the_shipped_runner() -> None:
     assert stand_tuned_on_other(stand, root / "run") is None
     other = root / "campaign" / "scratch" / "w128_s1.pt"
     assert "another policy (policies/run)" in stand_tuned_on_other(stand, other)
+
+
+def test_best_speed_reads_a_shipped_evaluation(tmp_path) -> None:
+    """The highest command held without a fall within 0.2 m/s; a policy.pt finds its folder's
+    meta.json; a checkpoint or a policy that holds nothing is refused, not run at 1 m/s."""
+    from cassie_dash.commands.dash import best_speed
+
+    rows = [
+        {"command": 0.0, "fell_fraction": 0.0, "error": 0.01},
+        {"command": 3.0, "fell_fraction": 0.0, "error": 0.1},
+        {"command": 4.0, "fell_fraction": 0.0, "error": 0.15},
+        {"command": 5.0, "fell_fraction": 0.0, "error": 0.6},
+    ]
+    (tmp_path / "meta.json").write_text(json.dumps({"eval": {"speeds": rows}}))
+    (tmp_path / "policy.pt").write_bytes(b"")
+    assert best_speed(str(tmp_path)) == 4.0 == best_speed(str(tmp_path / "policy.pt"))
+    (tmp_path / "model_5.pt").write_bytes(b"")
+    with pytest.raises(ValueError, match="model_5.pt is a training checkpoint"):
+        best_speed(str(tmp_path / "model_5.pt"))
+    (tmp_path / "meta.json").write_text(json.dumps({"eval": {"speeds": rows[:1]}}))
+    with pytest.raises(ValueError, match="holds no speed > 0 within 0.2 m/s"):
+        best_speed(str(tmp_path))

@@ -43,6 +43,10 @@ def test_phase_estimation_recovers_known_phases() -> None:
     est2 = estimate_phases(phase, grf + 100.0, z, valid, ratio=0.4)
     assert est2.swing_source == "clock" and all(abs(a - 0.8) < 0.02 for a in est2.apex_phase)
     assert abs(circular_median(np.array([0.97, 0.99, 0.01, 0.02, 0.04])) - 0.01) < 1e-9
+    for sym in ([0.98, 0.02], [0.9, 0.1]):  # a median on the wrap: 0, never 1.0
+        m = circular_median(np.array(sym))
+        assert 0.0 <= m < 1.0 and min(m, 1.0 - m) < 1e-9
+        GaitPhases(start_phase=m, apex_phase=(m, m))  # accepted
 
 
 def test_apex_lock_separates_a_gait_on_the_clock_from_one_that_drifts() -> None:

@@ -9,6 +9,7 @@ import pytest
 import torch
 
 from cassie_dash.analysis.stats import wilson
+from cassie_dash.dash.config import REASONS
 from cassie_dash.dash.splits import crossing_times, split_marks
 from cassie_dash.dash.trials import splits_of, summarize
 
@@ -128,13 +129,16 @@ def test_crossing_times_match_a_plain_loop() -> None:
     x[:, 4] = -0.2  # world 4 never moves
     t0 = torch.tensor([0.0, 0.5, 1.0, 0.3, 0.0, float("nan")])
     marks = [1.0, 3.0, 5.0, 50.0]
-    got = crossing_times(time, x, t0, marks)
+    t_end = torch.tensor([float("nan"), 1.5, float("nan"), 2.0, 0.1, float("nan")])  # failures
+    got = crossing_times(time, x, t0, marks, t_end)
     for n in range(N):
         for j, m in enumerate(marks):
             want = float("nan")
             for k in range(T):
                 if not time[k] >= t0[n] - 1e-9 or x[k, n] < m:
                     continue
+                if time[k] > t_end[n] + 1e-9:  # after the failure: not the race
+                    break
                 t = float(time[k])
                 if k > 0 and time[k - 1] >= t0[n] - 1e-9 and x[k - 1, n] < m:
                     frac = (m - x[k - 1, n]) / (x[k, n] - x[k - 1, n])
@@ -145,6 +149,25 @@ def test_crossing_times_match_a_plain_loop() -> None:
                 assert math.isnan(float(got[n, j])), (n, j)
             else:
                 assert float(got[n, j]) == pytest.approx(want, abs=1e-4), (n, j)
+
+
+def test_a_failed_trial_has_no_splits_after_its_failure() -> None:
+    """World 1 (0.3 m/s) times out at 2 s of race and steps on: no mark it passes afterwards
+    is a split, though world 0's race is untouched."""
+    from dataclasses import replace
+
+    from cassie_dash.dash.controller import DashController
+
+    cfg = replace(CFG, max_race_s=2.0, hold_s=5.0)
+    ctrl = DashController(FakeEnv(2), FakePolicy(1.0), FakePolicy(0.0), PHASES, cfg,
+                          place_start=lambda e, x: e.place(x), speeds=[2.0, 0.3])  # fmt: skip
+    out = ctrl.run()
+    sp = splits_of(out)
+    t_acc = float(out.times[1, 1])
+    assert out.reason[1] == REASONS.index("timeout") and out.failed_at[1] > t_acc + 2.0 - 1e-6
+    assert math.isnan(out.failed_at[0]) and not math.isnan(float(sp.times[0, -1]))
+    assert float(out.record.x[:, 1].max()) > cfg.distance  # it did pass the line, later
+    assert torch.isnan(sp.times[1]).all() and math.isnan(float(sp.cruise_speed[1]))
 
 
 def test_split_marks() -> None:

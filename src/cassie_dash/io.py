@@ -61,11 +61,17 @@ def read_json(path: str | os.PathLike, what: str) -> object:
 
 
 def csv_text(rows: list[dict[str, Any]]) -> str:
-    """CSV of dict rows (the first row's keys are the header; floats to 4 decimals)."""
+    """CSV of dict rows (the first row's keys are the header; floats to 4 decimals, or 3
+    significant digits below 1e-3, so that a small value such as a p-value of 2e-6 is not
+    written as 0)."""
     buf = io.StringIO()
     if rows:
         w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
         w.writeheader()
         for r in rows:
-            w.writerow({k: (f"{v:.4f}" if isinstance(v, float) else v) for k, v in r.items()})
+            w.writerow({k: (_num(v) if isinstance(v, float) else v) for k, v in r.items()})
     return buf.getvalue()
+
+
+def _num(v: float) -> str:
+    return f"{v:.3g}" if 0.0 < abs(v) < 1e-3 else f"{v:.4f}"

@@ -67,9 +67,17 @@ class DashArgs:
     falls, |error| <= 0.2 m/s), instead of --speed."""
 
 
-def best_speed(policy_dir: str, max_error: float = 0.2) -> float:
-    """Highest evaluated command without falls and within `max_error` (meta.json eval)."""
-    meta_path = Path(policy_dir) / "meta.json"
+def best_speed(policy: str, max_error: float = 0.2) -> float:
+    """Highest evaluated command without falls and within `max_error` (the meta.json eval of
+    a shipped policy: its folder, or the policy.pt in it)."""
+    p = Path(policy)
+    folder = p.parent if p.is_file() and p.name == "policy.pt" else p
+    meta_path = folder / "meta.json"
+    if p.suffix == ".pt" and folder == p:
+        raise ValueError(
+            f"--best-speed: {policy} is a training checkpoint, with no shipped evaluation to "
+            "read the speed from; give --speed (or ship it: cassie-dash ship run)"
+        )
     if not meta_path.exists():
         raise FileNotFoundError(f"{meta_path} not found (needed by --best-speed)")
     rows = json.loads(meta_path.read_text()).get("eval", {}).get("speeds", [])
@@ -80,11 +88,10 @@ def best_speed(policy_dir: str, max_error: float = 0.2) -> float:
         and r.get("error") is not None and r["error"] <= max_error
     ]  # fmt: skip
     if not held:
-        print(
-            f"warning: {meta_path}: the policy holds no speed > 0 within {max_error} m/s in its "
-            "evaluation; running the dash at 1 m/s anyway (expect it to fail)"
+        raise ValueError(
+            f"--best-speed: {meta_path}: the policy holds no speed > 0 within {max_error} m/s "
+            "without a fall in its evaluation; give --speed to run it anyway"
         )
-        return 1.0
     return float(max(held))
 
 
@@ -166,6 +173,7 @@ def _dash(args: DashArgs) -> int:
         frames = render_outcome(outcome, env, out / "dash.mp4")
         print(f"video: {frames} frames")
         written.append(out / "dash.mp4")
+    _drop_stale(out, written)
     print("wrote " + ", ".join(str(p) for p in written))
     if args.json:
         emit_json(summary)
@@ -217,10 +225,29 @@ def _study(
     for table, fmt in ((rows, ".3f"), (meta.get("pairs", []), ".3g")):
         _table([{k: ("" if v is None else format(v, fmt) if isinstance(v, float) else v)
                  for k, v in r.items()} for r in table])  # fmt: skip
+    _drop_stale(out, written)
     print("wrote " + ", ".join(str(p) for p in written))
     if args.json:
         emit_json({"study": rows} | meta)
     return 0
+
+
+OUTPUTS = (
+    "trials.csv", "splits.csv", "summary.json", "speed.png", "robots.csv", "dash.mp4",
+    "stop_study.csv", "stop_pairs.csv", "speed_study.csv", "speed_study.png",
+)  # fmt: skip
+"""Every file a dash or study writes into --out."""
+
+
+def _drop_stale(out: Path, written: list[Path]) -> None:
+    """Remove what an earlier run left in --out that this one did not write (a robots.csv
+    from a --dr run beside a nominal run's trials.csv would read as this run's); after the
+    run, so a failed run loses nothing."""
+    keep = {Path(p).name for p in written}
+    for name in OUTPUTS:
+        if name not in keep and (out / name).is_file():
+            (out / name).unlink()
+            print(f"removed stale {out / name} (not written by this run)")
 
 
 def _json_text(obj: dict) -> str:

@@ -130,6 +130,7 @@ class DashController:
         self.reason = torch.zeros(n, dtype=torch.long)
         self.fell_stage = torch.full((n,), -1, dtype=torch.long)
         self.fall = torch.full((n, 2), float("nan"))
+        self.failed_at = torch.full((n,), float("nan"))
         self.times = torch.full((n, len(EVENTS)), float("nan"))
         self.finish_time = torch.full((n,), float("nan"))
         self.success = torch.zeros(n, dtype=torch.bool)
@@ -180,7 +181,11 @@ class DashController:
         else:
             self.stand_policy.reset(mask.clone())
 
-    def _fail(self, mask: torch.Tensor, reason: str) -> None:
+    def _fail(self, mask: torch.Tensor, reason: str, t: float) -> None:
+        """Worlds `mask` fail at controller time t (the first failure's time is kept; a failed
+        world steps on with the others, but nothing it does after t counts: `splits_of`)."""
+        first = mask & ~self.failed
+        self.failed_at[first] = t
         self.failed |= mask
         self.reason[mask] = REASONS.index(reason)
 
@@ -208,7 +213,7 @@ class DashController:
         go = act & (self.stage == 0) & (t >= c.stand_s - _EPS)
         if bool(go.any()):
             over = (self.env._state.foot_pos[:, :, 0] + FOOT_REACH >= 0.0).any(-1)
-            self._fail(go & over, "false-start")
+            self._fail(go & over, "false-start", t)
             go &= ~over
         self.stage[go] = 1
         self._set_ev("accelerate", go, t)
@@ -239,7 +244,7 @@ class DashController:
             self.stage[go] = DONE
             self._set_ev("end", go, t)
         late = act & ((self.stage == 1) | (self.stage == 2))
-        self._fail(late & (t - self._ev("accelerate") > c.race_limit_s), "timeout")
+        self._fail(late & (t - self._ev("accelerate") > c.race_limit_s), "timeout", t)
 
     def _judge(self, mask: torch.Tensor, t: float) -> None:
         """Success test at the end of the hold (time t) for worlds `mask`."""
@@ -250,9 +255,9 @@ class DashController:
         net = (st.base_pos[:, :2] - self._still_ref).norm(dim=-1) / span.clamp(min=_EPS)
         speed = torch.where(span > _EPS, net, st.base_vel_h.norm(dim=-1))
         still = speed < c.still_speed
-        self._fail(mask & ~still, "moving")
-        self._fail(mask & ~loaded, "contact")
-        self._fail(mask & ~past, "short")
+        self._fail(mask & ~still, "moving", t)
+        self._fail(mask & ~loaded, "contact", t)
+        self._fail(mask & ~past, "short", t)
         self.success |= mask & past & loaded & still
 
     def _commands(self, t: float) -> torch.Tensor:
@@ -314,7 +319,7 @@ class DashController:
         x, d = st.base_pos[:, 0], self.cfg.distance
         self.fell_stage[fell] = stage_before[fell]
         self.fall[fell, 0], self.fall[fell, 1] = t + self.dt, x[fell]
-        self._fail(fell, "fell")
+        self._fail(fell, "fell", t + self.dt)
         cross = self.active & ((self.stage == 1) | (self.stage == 2)) & (x_prev < d) & (x >= d)
         if bool(cross.any()):
             frac = ((d - x_prev) / (x - x_prev).clamp(min=1e-9)).clamp(0.0, 1.0)
@@ -350,7 +355,7 @@ class DashController:
                 if self.k % 20 == 0 and not self.done:
                     stage = _stage_name(int(self.stage[self.active].min()))
                     bar.update(task, completed=min(self.k, expected), description=f"dash: {stage}")
-        self._fail(self.active, "timeout")
+        self._fail(self.active, "timeout", self.k * self.dt)
         return self.outcome()
 
     def outcome(self) -> DashOutcome:
@@ -367,6 +372,7 @@ class DashController:
             times=self.times.clone(),
             fell_stage=self.fell_stage.clone(),
             fall=self.fall.clone(),
+            failed_at=self.failed_at.clone(),
             reason=self.reason.clone(),
             strategy=self.strategy.clone(),
             speed=self.speed.clone(),

@@ -73,13 +73,17 @@ def plot_speed(
 ) -> None:
     """Forward speed vs race time (0 = start signal) of one trial.
 
-    time (T,), speed (T,), cmd (T,); switches = [(time, label)] of policy switches (dots);
-    finish = race time at the finish line (vertical line; NaN = none); others (T, M) faint."""
+    time (T,) the end of each policy step, speed (T,) at it, cmd (T,) the command applied
+    during the step (drawn over the step it held, hence steps-pre); switches = [(time, label)]
+    of policy switches (dots); finish = race time at the finish line (vertical line; NaN =
+    none); others (T, M) faint."""
     fig = Figure(figsize=(9, 4), layout="tight")
     ax = fig.subplots()
     if others is not None and others.size:
         ax.plot(time, others, color="0.75", lw=0.6)
-    ax.plot(time, cmd, color="tab:gray", ls="--", lw=1.2, label="speed command")
+    ax.plot(
+        time, cmd, color="tab:gray", ls="--", lw=1.2, label="speed command", drawstyle="steps-pre"
+    )
     ax.plot(time, speed, color="tab:blue", lw=1.2, label="pelvis forward speed")
     for t, label in switches:
         if np.isfinite(t):

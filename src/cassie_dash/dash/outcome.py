@@ -38,6 +38,7 @@ class DashOutcome:
     speed: torch.Tensor  # (N,) target speed command [m/s]
     distance: float
     record: DashRecord | None = None
+    failed_at: torch.Tensor | None = None  # (N,) controller time of the failure [s], NaN if none
 
     @property
     def avg_speed(self) -> torch.Tensor:

@@ -170,6 +170,12 @@ def phase_lock(x: np.ndarray) -> float:
     return float(np.abs(np.exp(2j * np.pi * x).mean()))
 
 
+def wrap01(x: np.ndarray | float) -> np.ndarray:
+    """x mod 1 in [0, 1): `np.remainder` alone gives 1.0 for a tiny negative x (-1e-17)."""
+    r = np.remainder(x, 1.0)
+    return np.where(r >= 1.0, 0.0, r)
+
+
 def circular_median(x: np.ndarray) -> float:
     """Median of phases [cycles] on the circle: unwrapped around the circular mean, in [0, 1)."""
     x = np.asarray(x, dtype=np.float64).ravel()
@@ -178,12 +184,12 @@ def circular_median(x: np.ndarray) -> float:
     ang = 2 * np.pi * x
     ref = np.arctan2(np.sin(ang).mean(), np.cos(ang).mean()) / (2 * np.pi)
     rel = np.remainder(x - ref + 0.5, 1.0) - 0.5
-    return float(np.remainder(ref + np.median(rel), 1.0))
+    return float(wrap01(ref + np.median(rel)))
 
 
 def _wrap_step(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Forward phase advance from a to b [cycles], in [0, 1)."""
-    return np.remainder(b - a, 1.0)
+    return wrap01(b - a)
 
 
 def grf_crossings(
@@ -201,7 +207,7 @@ def grf_crossings(
     with np.errstate(divide="ignore", invalid="ignore"):
         s = np.clip(d0 / (d0 - d1), 0.0, 1.0)
     s = np.nan_to_num(s)
-    p = np.remainder(phase[:-1] + s * _wrap_step(phase[:-1], phase[1:]), 1.0)
+    p = wrap01(phase[:-1] + s * _wrap_step(phase[:-1], phase[1:]))
     load = grf[:-1, :, 0] + s * (grf[1:, :, 0] - grf[:-1, :, 0])
     loaded = load >= min_force
     return p[rising & loaded], p[falling & loaded]
@@ -237,7 +243,7 @@ def swing_apexes(
     with np.errstate(divide="ignore", invalid="ignore"):
         delta = np.where(inner & (denom < 0), 0.5 * (zz[km] - zz[kp]) / denom, 0.0)
     dphi = 0.5 * _wrap_step(ph[km], ph[kp])
-    return np.remainder(ph[k] + np.clip(delta, -0.5, 0.5) * dphi, 1.0)
+    return wrap01(ph[k] + np.clip(delta, -0.5, 0.5) * dphi)
 
 
 def estimate_phases(

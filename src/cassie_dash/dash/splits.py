@@ -32,14 +32,21 @@ def split_marks(distance: float, step: float = SPLIT_STEP_M) -> list[float]:
 
 
 def crossing_times(
-    time: torch.Tensor, x: torch.Tensor, t0: torch.Tensor, marks: list[float]
+    time: torch.Tensor,
+    x: torch.Tensor,
+    t0: torch.Tensor,
+    marks: list[float],
+    t_end: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """(N, M) race time at which each world's x first reached each mark after its start t0.
 
     time (T,): record times; x (T, N): pelvis x at those times; t0 (N,): the start signal (NaN:
-    never started). Linear interpolation between records, as the finish line's time is; NaN
-    where a mark was not reached after the start."""
+    never started); t_end (N,): the last record time that counts (a failure; NaN: none).
+    Linear interpolation between records, as the finish line's time is; NaN where a mark was
+    not reached between the start and the end."""
     started = time[:, None] >= t0[None, :] - 1e-9  # (T, N); NaN t0 compares False
+    if t_end is not None:  # a NaN end compares False: nothing cut
+        started &= ~(time[:, None] > t_end[None, :] + 1e-9)
     prev_x = torch.cat([x[:1], x[:-1]], 0)
     prev_t = torch.cat([time[:1], time[:-1]], 0)[:, None].expand_as(x)
     out = torch.full((x.shape[1], len(marks)), float("nan"), dtype=x.dtype)
@@ -72,10 +79,14 @@ class Splits:
     """(N,) race time - course length / cruise speed [s]."""
 
 
-def dash_splits(record, start_time: torch.Tensor, distance: float) -> Splits:
-    """Splits of every trial from a `DashRecord` (x at each policy step) and the start times."""
+def dash_splits(
+    record, start_time: torch.Tensor, distance: float, end_time: torch.Tensor | None = None
+) -> Splits:
+    """Splits of every trial from a `DashRecord` (x at each policy step), the start times and
+    the failure times (`end_time`, NaN where none: a failed trial's later records are not
+    its race)."""
     marks, half = split_marks(distance), distance / 2.0
-    both = crossing_times(record.time, record.x, start_time, marks + [half])
+    both = crossing_times(record.time, record.x, start_time, marks + [half], end_time)
     times, t_half = both[:, :-1], both[:, -1]
     finish = times[:, -1]
     cruise = (distance - half) / (finish - t_half)

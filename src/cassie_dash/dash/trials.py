@@ -172,7 +172,7 @@ def splits_of(out: DashOutcome) -> Splits | None:
     if out.record is None:
         return None
     start = out.times[:, EVENTS.index("accelerate")]
-    return dash_splits(out.record, start, out.distance)
+    return dash_splits(out.record, start, out.distance, out.failed_at)
 
 
 def summarize(out: DashOutcome) -> dict[str, Any]:
