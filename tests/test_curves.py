@@ -74,6 +74,21 @@ def test_curves_command_draws_and_reports(tmp_path: Path, capsys) -> None:
     assert curves_main([*argv, "--x", "hours", "--x-max", "0.05"]) == 0
 
 
+def test_a_run_folder_with_an_equals_sign_is_a_path(tmp_path: Path, capsys) -> None:
+    """runs/gamma=0.98 exists: taken whole (named after its folder), not as NAME=PATH; a name
+    may still be given in front, and a spec that is neither is named in the error."""
+    g = a_run(tmp_path / "gamma=0.98")
+    out = tmp_path / "c.png"
+    argv = [str(g.parent), str(g), f"g98={g.parent}", "--marks", "1", "--bin", "0.25"]
+    assert curves_main([*argv, "--cols", "fall_rate", "--out", str(out), "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out.strip().splitlines()[-1])["rows"]
+    assert [r["run"] for r in rows] == ["gamma=0.98", "gamma=0.98", "g98"]
+    missing = f"{tmp_path}/gamma=0.5"
+    assert curves_main([missing, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"{missing}: no such run folder or metrics.csv (nor '0.5' as NAME=PATH)" in err
+
+
 @pytest.mark.parametrize(
     ("extra", "message"),
     [

@@ -217,6 +217,19 @@ def test_race_time_out_scales_with_the_speed():
         DashConfig(max_race_s=0.0)
 
 
+def test_a_too_long_default_time_out_names_the_speed_not_a_value_never_given() -> None:
+    """speed 0.02 derives a 10002 s default limit: the error says so, not `max_race_s=10002.0`;
+    a given max_race_s makes the slow speed valid, and is itself range-checked."""
+    with pytest.raises(ValueError) as err:
+        DashConfig(speed=0.02)
+    msg = str(err.value)
+    assert "speed=0.02" in msg and "2*(100/0.02 + 1) = 10002 s exceeds 3600 s" in msg
+    assert "--max-race-s" in msg and "max_race_s=10002" not in msg
+    assert DashConfig(speed=0.02, max_race_s=600.0).race_limit_s == 600.0
+    with pytest.raises(ValueError, match=r"max_race_s=4000.0: allowed range \[0.1, 3600.0\]"):
+        DashConfig(speed=0.02, max_race_s=4000.0)
+
+
 def test_per_world_speeds_match_one_dash_per_speed() -> None:
     """Oracle: worlds with their own target speeds in one batch time the same as one batched
     dash per speed with the config's scalar speed; the time-out follows the slowest world."""

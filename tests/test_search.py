@@ -18,7 +18,13 @@ from cassie_dash.analysis.scoring import (
     scores,
     top_ranks,
 )
-from cassie_dash.analysis.search import SearchConfig, gait_grid, settle_steps, window_costs
+from cassie_dash.analysis.search import (
+    SearchConfig,
+    gait_grid,
+    settle_steps,
+    validate,
+    window_costs,
+)
 from cassie_dash.commands.analysis import search_main
 from cassie_dash.gait.schedule import Polynomial, resolve
 from cassie_dash.model.constants import JOINT_TORQUE_LIMIT, NOLOAD_SPEED_JOINT, TOTAL_MASS
@@ -56,6 +62,14 @@ def test_settle_grows_linearly_with_speed() -> None:
     np.testing.assert_array_equal(s, [50, 50, 150, 250, 250])
 
 
+@pytest.mark.parametrize("speeds", [(5.0, 0.5), (2.0, 2.0), (0.5, float("nan"))])
+def test_settle_speeds_out_of_order_are_refused(speeds) -> None:
+    """Reversed (or equal, or NaN) anchors would clamp every speed to one settling period."""
+    with pytest.raises(ValueError, match=r"SearchConfig.settle_speeds=\(" + str(speeds[0])):
+        validate(SearchConfig(settle_speeds=speeds), (0.0, 5.0))
+    validate(SearchConfig(settle_speeds=(1.0, 4.0)), (0.0, 5.0))
+
+
 def test_normalization_score_and_falls_by_hand() -> None:
     raw = {
         "speed_error": np.array([1.0, 2.0, 3.0, 9.0, 2.0]),
@@ -76,6 +90,58 @@ def test_normalization_score_and_falls_by_hand() -> None:
     speed = np.array([1.0, 1.0, 1.0, 1.0, 2.0])
     np.testing.assert_array_equal(top_ranks(speed, s, fell, 5), [1, 2, 3, 0, 1])
     np.testing.assert_array_equal(top_ranks(speed, s, fell, 2), [1, 2, 0, 0, 1])
+
+
+def test_window_cot_is_undefined_in_place_and_backward() -> None:
+    """A world that shuffles in place (1 mm) or drifts back gets NaN, not work / 1 mm."""
+    t_steps, n = 4, 3
+    x = torch.tensor([[0, 0, 0.0005, 0.001], [0, 0, -0.2, -0.4], [0, 0.5, 1.0, 1.5]]).T
+    z = torch.zeros(t_steps, n, 3)
+    tr = Trace(
+        base_pos=torch.stack([x, torch.zeros_like(x), torch.ones_like(x)], -1),
+        base_vel=z.clone(),
+        foot_pos=torch.zeros(t_steps, n, 2, 3),
+        foot_force=torch.zeros(t_steps, n, 2, 3),
+        torque=torch.full((t_steps, n, 10), 10.0),
+        motor_vel=torch.full((t_steps, n, 10), 1.0),
+        action=torch.zeros(t_steps, n, 10),
+        phase=z[..., 0],
+        speed_cmd=z[..., 0],
+        alive=torch.ones(t_steps, n, dtype=torch.bool),
+        fell=torch.zeros(n, dtype=torch.bool),
+        dt=0.025,
+    )
+    c = window_costs(tr, torch.tensor([1, 1, 1]), 3, torch.tensor([1.0, 1.0, 1.0]))
+    assert np.isnan(c["cot"][0]) and np.isnan(c["cot"][1])
+    work = 3 * 100.0 * 0.025  # 3 steps of 10 joints x 10 W
+    np.testing.assert_allclose(c["cot"][2], work / (TOTAL_MASS * 9.81 * 1.5), 1e-5)
+
+
+def test_an_undefined_cot_neither_rescales_the_others_nor_wins() -> None:
+    """A survivor with an undefined cot is left out of the cot mean (the others' normalized
+    cots and their order are those without it) and gets the survivors' worst cot."""
+    raw = {
+        "speed_error": np.array([0.1, 0.1, 0.1, 0.1, 0.1]),
+        "cot": np.array([0.2, 0.4, np.nan, 0.3, 9.0]),
+        "torque": np.array([0.2, 0.2, 0.2, 0.2, 0.2]),
+        "motor_speed": np.array([0.3, 0.3, 0.3, 0.3, 0.3]),
+    }
+    fell = np.array([False, False, False, False, True])
+    norm = normalize_costs(raw, fell)
+    np.testing.assert_allclose(norm["cot_norm"][:4], [2 / 3, 4 / 3, 4 / 3, 1.0])  # mean 0.3
+    without = normalize_costs({k: v[[0, 1, 3]] for k, v in raw.items()}, fell[[0, 1, 3]])
+    np.testing.assert_allclose(norm["cot_norm"][[0, 1, 3]], without["cot_norm"])
+    s = scores(norm, fell)
+    assert 0.0 < s[2] <= s[1] < s[3] < s[0] and s[4] == 0.0
+    assert np.isnan(raw["cot"][2])  # the raw column keeps saying undefined
+    # every survivor undefined (e.g. a 0 m/s target): cot weighs alike, the rest ranks
+    raw0 = raw | {"cot": np.full(5, np.nan), "torque": np.array([0.1, 0.3, 0.2, 0.2, 0.2])}
+    norm0 = normalize_costs(raw0, fell)
+    np.testing.assert_allclose(norm0["cot_norm"][:4], 1.0)
+    s0 = scores(norm0, fell)
+    assert np.all(s0[:4] > 0) and s0[0] > s0[2] > s0[1]
+    speed = np.ones(5)
+    np.testing.assert_array_equal(top_ranks(speed, s0, fell, 5), [1, 4, 2, 3, 0])
 
 
 def test_top5_keeps_the_five_best_survivors_per_speed() -> None:
@@ -137,7 +203,9 @@ def test_window_costs_by_hand() -> None:
     np.testing.assert_allclose(c["mean_speed"], [2.0, 5.0])
     np.testing.assert_allclose(c["speed_error"], [0.5, 0.0])
     work = 2 * (0.5 * 112.5 * 2.0) * dt  # 2 steps of 112.5 W
-    np.testing.assert_allclose(c["cot"], work / (TOTAL_MASS * 9.81 * np.array([0.3, 0.5])), 1e-5)
+    # world 0 covers 0.3 m in its window: under COT_MIN_DISTANCE, its cot is undefined
+    assert np.isnan(c["cot"][0])
+    np.testing.assert_allclose(c["cot"][1], work / (TOTAL_MASS * 9.81 * 0.5), 1e-5)
     np.testing.assert_allclose(c["torque"], 0.5, 1e-6)
     ms = (2.0 / NOLOAD_SPEED_JOINT[0] + 2.0 / NOLOAD_SPEED_JOINT[1]) / 10
     np.testing.assert_allclose(c["motor_speed"], ms, 1e-6)
@@ -301,6 +369,7 @@ def test_search_quick_cli_writes_the_four_outputs(tmp_path, capsys) -> None:
         (["--physics-dt", "0.0007"], "whole multiple"),
         (["--threads", "0"], "threads=0: allowed range [1, 1024]"),
         (["--max-worlds", "0"], "max_worlds=0: allowed range [1, 100000]"),
+        (["--quick", "--settle-speeds", "5", "0.5"], "settle_speeds=(5.0, 0.5): need two"),
     ],
 )
 def test_search_bad_input_exits_2(tmp_path, capsys, argv, message) -> None:

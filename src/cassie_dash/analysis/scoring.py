@@ -1,7 +1,8 @@
 """Scoring and fitting of a gait-parameter search (`analysis.search`), pure numpy: costs
-normalized by their mean over the surviving combinations, score = 1 / (1 + sum of normalized
-costs) (0 for a fall), top k per speed, and the schedules through the top points (least-squares
-polynomial; per-speed mean table)."""
+normalized by their mean over the surviving combinations (an undefined cost of transport left
+out, and scored as the worst), score = 1 / (1 + sum of normalized costs) (0 for a fall), top k
+per speed, and the schedules through the top points (least-squares polynomial; per-speed mean
+table)."""
 
 from __future__ import annotations
 
@@ -15,14 +16,36 @@ COST_NAMES = ("speed_error", "cot", "torque", "motor_speed")
 """Raw cost columns, in grid.csv order."""
 
 
+UNDEFINED_WORST = ("cot",)
+"""Costs that may be undefined (NaN) for a surviving combination: the cost of transport, under
+`rollout.COT_MIN_DISTANCE` covered. Such a value is left out of the normalizing mean and
+normalized to the worst (largest) of that cost among the survivors where it is defined."""
+
+
 def normalize_costs(raw: Mapping[str, np.ndarray], fell: np.ndarray) -> dict[str, np.ndarray]:
-    """Each cost / its mean over the combinations that did not fall (`<name>_norm` columns)."""
+    """Each cost / its mean over the combinations that did not fall (`<name>_norm` columns).
+
+    An undefined cost of transport (NaN: the combination stepped in place, drifted or went
+    backward) is left out of the mean, so one such survivor cannot rescale the others', and
+    its normalized cot is the worst defined one among the survivors (1, the mean, if none is
+    defined). Worst rather than excluded: a gait that does not cover the distance cannot win on
+    cot, yet is still ranked by its speed error, torque and motor speed (which already punish
+    it), and a speed whose every gait is undefined (a target of 0 m/s) keeps its top k. The raw
+    `cot` column stays NaN, so grid.csv tells which were undefined."""
     ok = ~np.asarray(fell, dtype=bool)
     out = {}
     for k in COST_NAMES:
         c = np.asarray(raw[k], dtype=float)
-        mean = float(np.nanmean(c[ok])) if ok.any() else float("nan")
-        out[f"{k}_norm"] = c / max(mean, 1e-12) if ok.any() else np.full_like(c, np.nan)
+        if not ok.any():
+            out[f"{k}_norm"] = np.full_like(c, np.nan)
+            continue
+        have = ok & ~np.isnan(c)
+        mean = float(np.mean(c[have])) if have.any() else float("nan")
+        norm = c / max(mean, 1e-12)
+        if k in UNDEFINED_WORST:
+            worst = float(np.max(norm[have])) if have.any() else 1.0
+            norm = np.where(ok & np.isnan(c), worst, norm)
+        out[f"{k}_norm"] = norm
     return out
 
 

@@ -10,12 +10,16 @@ measured over the `window` (100) policy steps that follow.
 
 Costs per combination (all kept raw in grid.csv):
   speed_error  |mean forward speed - target| [m/s]
-  cot          positive mechanical motor work / (m g distance) [-]
+  cot          positive mechanical motor work / (m g distance) [-]; undefined (NaN) where the
+               window covers less than `rollout.COT_MIN_DISTANCE` (0.5 m) forward
   torque       mean |tau| / joint torque limit, over joints and steps [-]
   motor_speed  mean |joint speed| / no-load speed, over joints and steps [-]
 
 Score. Each cost c_k is divided by its mean over all combinations of all speeds that did not
-fall, so the four weigh alike across speeds: c~_k = c_k / mean(c_k). Then
+fall (and, for cot, where it is defined), so the four weigh alike across speeds:
+c~_k = c_k / mean(c_k). A survivor whose cot is undefined gets the worst normalized cot of the
+survivors (`scoring.normalize_costs`): it cannot win on cot, and its other costs still rank it.
+Then
 ``score = 1 / (1 + sum_k c~_k)``: in (0, 1], strictly decreasing in every cost, 1 only for a
 costless run. A fall (at any step of the rollout) scores 0, below every surviving combination.
 
@@ -46,7 +50,7 @@ from cassie_dash.analysis.batch import (
     substeps_for,
 )
 from cassie_dash.analysis.figures import schedule_figure, write_table
-from cassie_dash.analysis.rollout import ActorPolicy, rollout
+from cassie_dash.analysis.rollout import COT_MIN_DISTANCE, ActorPolicy, rollout
 from cassie_dash.analysis.scoring import fit_schedule, score_table, table_schedule
 from cassie_dash.gait.schedule import FREQ_RANGE, RATIO_RANGE, HandTuned, Polynomial
 from cassie_dash.model.constants import JOINT_TORQUE_LIMIT, NOLOAD_SPEED_JOINT, TOTAL_MASS
@@ -80,7 +84,8 @@ class SearchConfig:
     settle_max: int = 250
     """Settling policy steps at `settle_speeds[1]` (linear in between, clamped outside)."""
     settle_speeds: tuple[float, float] = (0.5, 5.0)
-    """Speeds [m/s] at which the settling period is `settle_min` and `settle_max`."""
+    """Speeds [m/s] at which the settling period is `settle_min` and `settle_max`; the first
+    below the second."""
     ramp_frac: float = 0.6
     """Fraction of the settling period over which the speed command ramps up from 0."""
     window: int = 100
@@ -185,7 +190,10 @@ def settle_steps(speed: np.ndarray, cfg: SearchConfig) -> np.ndarray:
 
 
 def window_costs(tr, start: torch.Tensor, window: int, target: torch.Tensor) -> dict:
-    """Raw costs (N,) over steps [start, start + window) of each world, alive steps only."""
+    """Raw costs (N,) over steps [start, start + window) of each world, alive steps only; cot
+    is NaN where the window covers under `COT_MIN_DISTANCE` forward (as in the evaluation's
+    `rollout.cost_of_transport`): work in place or backward has no cost of transport, and a
+    few cm of drift would make it any number."""
     t = torch.arange(tr.steps)[:, None]
     m = ((t >= start) & (t < start + window) & tr.alive).float()  # (T, N)
     cnt = m.sum(0).clamp(min=1.0)
@@ -194,13 +202,14 @@ def window_costs(tr, start: torch.Tensor, window: int, target: torch.Tensor) -> 
     end = (start + window - 1).clamp(max=tr.steps - 1)
     x = tr.base_pos[..., 0]
     cols = torch.arange(x.shape[1])
-    dist = (x[end, cols] - x[(start - 1).clamp(min=0), cols]).clamp(min=1e-3)
+    dist = x[end, cols] - x[(start - 1).clamp(min=0), cols]
+    cot = (power * m).sum(0) * tr.dt / (TOTAL_MASS * 9.81 * dist.clamp(min=COT_MIN_DISTANCE))
     lim = torch.as_tensor(JOINT_TORQUE_LIMIT, dtype=tr.torque.dtype)
     w0 = torch.as_tensor(NOLOAD_SPEED_JOINT, dtype=tr.motor_vel.dtype)
     out = {
         "mean_speed": vx,
         "speed_error": (vx - target).abs(),
-        "cot": (power * m).sum(0) * tr.dt / (TOTAL_MASS * 9.81 * dist),
+        "cot": torch.where(dist >= COT_MIN_DISTANCE, cot, torch.nan),
         "torque": ((tr.torque.abs() / lim).mean(-1) * m).sum(0) / cnt,
         "motor_speed": ((tr.motor_vel.abs() / w0).mean(-1) * m).sum(0) / cnt,
     }
@@ -273,6 +282,12 @@ def validate(cfg: SearchConfig, allowed: tuple[float, float]) -> None:
     for name, lo in (("window", 1), ("settle_min", 1), ("settle_max", 1), ("top_k", 1)):
         if getattr(cfg, name) < lo:
             raise ValueError(f"SearchConfig.{name}={getattr(cfg, name)}: need >= {lo}")
+    v0, v1 = cfg.settle_speeds
+    if not (math.isfinite(v0) and math.isfinite(v1) and v0 < v1):
+        raise ValueError(
+            f"SearchConfig.settle_speeds={tuple(cfg.settle_speeds)}: need two finite speeds "
+            "[m/s], the first (where settle_min applies) below the second (settle_max)"
+        )
     if not 0.0 <= cfg.ramp_frac <= 1.0:
         raise ValueError(f"SearchConfig.ramp_frac={cfg.ramp_frac}: allowed range [0, 1]")
     if not 0 <= cfg.degree <= 5:

@@ -58,7 +58,7 @@ def run_stand_trials(
     seed: int = 0,
 ) -> dict[str, torch.Tensor]:
     """Run one world per start state; return per-world `fell`, `held` (from some time
-    `reached_at` <= reach_s on, static for > 95 % of `hold_s`, and no fall), `reached_at`
+    `reached_at` <= reach_s on, static for >= 95 % of `hold_s`, and no fall), `reached_at`
     (the earliest such time [s], inf if none) and `up_s` (time before a fall, all of
     `seconds` without one [s])."""
     n = int(qpos.shape[0])
@@ -82,17 +82,22 @@ def run_stand_trials(
             obs = obs["policy"]
         alive &= ~extras["terminated"]
         up_steps += alive.float()
-        static[t] = static_now(env._state, alive, crit)
+        static[t] = static_now(env._state, alive, crit)  # the state after step t
     dt = env.policy_dt
-    reach_steps = round(crit.reach_s / dt)
-    hold_steps = round(crit.hold_s / dt)
-    held, first_ok = held_within(static, reach_steps, hold_steps)
-    return {
-        "fell": ~alive,
-        "reached_at": torch.where(held, first_ok.float() * dt, torch.full((n,), float("inf"))),
-        "held": held & alive,
-        "up_s": up_steps * dt,
-    }
+    held, reached_at = stand_reached(static, dt, crit)
+    return {"fell": ~alive, "reached_at": reached_at, "held": held & alive, "up_s": up_steps * dt}
+
+
+def stand_reached(
+    static: torch.Tensor, dt: float, crit: StandCriteria
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """(T, N) static flags, `static[t]` of the state after policy step t (time (t + 1) dt) ->
+    (held (N,), reached_at (N,) [s], inf where not held): the earliest time <= reach_s from
+    which the stand is held (`held_within`)."""
+    reach_steps, hold_steps = round(crit.reach_s / dt), round(crit.hold_s / dt)
+    held, first = held_within(static, reach_steps, hold_steps)
+    at = torch.where(held, (first + 1).float() * dt, torch.full(held.shape, float("inf")))
+    return held, at
 
 
 def static_now(st: Any, alive: torch.Tensor, crit: StandCriteria) -> torch.Tensor:
@@ -112,12 +117,18 @@ def held_within(
     static: torch.Tensor, reach_steps: int, hold_steps: int, frac: float = 0.95
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """(T, N) static flags -> (held (N,), first start step (N,), -1 if none): held if some start
-    t0 <= reach_steps begins a window of hold_steps that is static for >= frac of its steps."""
+    t0 < reach_steps begins a window of hold_steps that is static for >= frac of its steps.
+
+    `static[t]` is the state after step t, at time (t + 1) dt: a window from t0 is reached at
+    (t0 + 1) dt, within reach_steps steps for t0 <= reach_steps - 1 (none for reach_steps 0:
+    the start state itself is not in the trace)."""
     steps, n = static.shape
-    cs = torch.cat([torch.zeros(1, n), static.float().cumsum(0)])  # (T + 1, N)
-    t0 = torch.arange(0, min(reach_steps, steps - hold_steps) + 1)
-    if t0.numel() == 0:
+    if steps < hold_steps:
         raise ValueError(f"{steps} steps are fewer than the hold window of {hold_steps}")
+    cs = torch.cat([torch.zeros(1, n), static.float().cumsum(0)])  # (T + 1, N)
+    t0 = torch.arange(0, min(reach_steps - 1, steps - hold_steps) + 1)
+    if t0.numel() == 0:
+        return torch.zeros(n, dtype=torch.bool), torch.full((n,), -1)
     window = cs[t0 + hold_steps] - cs[t0]  # static steps in [t0, t0 + hold)
     ok = window >= frac * hold_steps
     held = ok.any(0)

@@ -232,7 +232,8 @@ class CurvesArgs:
 
     runs: tyro.conf.Positional[list[str]]
     """Runs: a run folder or its metrics.csv, each optionally as NAME=PATH (the legend label;
-    default: the folder's name)."""
+    default: the folder's name). A path that exists is taken whole, '=' and all
+    (runs/gamma=0.98)."""
     cols: list[str] = field(default_factory=lambda: list(DEFAULT_COLUMNS))
     """metrics.csv columns to draw, one panel each."""
     x: Literal["samples", "iteration", "hours"] = "samples"
@@ -251,6 +252,18 @@ class CurvesArgs:
     """Print one JSON object (the figure's path, the marks' rows) as the last line."""
 
 
+def run_spec(spec: str) -> tuple[str | None, str]:
+    """A `curves` run argument -> (legend name or None for the folder's name, path): the whole
+    argument where it exists as a path (a folder such as runs/gamma=0.98), else NAME=PATH split
+    at the first '='."""
+    name, sep, path = spec.partition("=")
+    if Path(spec).exists() or not sep:
+        return None, spec
+    if not Path(path).exists():
+        raise ValueError(f"{spec}: no such run folder or metrics.csv (nor {path!r} as NAME=PATH)")
+    return name or None, path
+
+
 def curves_main(argv: list[str], prog: str = "cassie-dash curves") -> int:
     """Parse, draw the curves, print the table at the marks (and JSON); returns the exit code."""
     from cassie_dash.analysis.curves import curve_table, curves_figure, load_curve
@@ -263,10 +276,7 @@ def curves_main(argv: list[str], prog: str = "cassie-dash curves") -> int:
             if v is not None and not v > 0:
                 raise ValueError(f"{flag} {v}: must be > 0")
         check_out(args.out, "file")
-        curves = []
-        for spec in args.runs:
-            name, sep, path = spec.partition("=")
-            curves.append(load_curve(path, name) if sep else load_curve(spec))
+        curves = [load_curve(path, name) for name, path in map(run_spec, args.runs)]
         curves_figure(args.out, curves, args.cols, args.x, args.bin, args.x_max)
         rows = curve_table(curves, args.cols, args.marks, args.x, args.bin, args.x_max)
     except ValueError as e:

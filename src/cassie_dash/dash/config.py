@@ -23,6 +23,10 @@ unloaded at the end, pelvis still moving at the end, a foot on or over the start
 start signal."""
 
 
+MAX_RACE_RANGE = (0.1, 3600.0)
+"""Allowed `DashConfig.max_race_s` [s], given or derived."""
+
+
 @dataclass(frozen=True)
 class DashConfig:
     """The dash: target speed, stop strategy and the timing of the five stages."""
@@ -83,7 +87,9 @@ class DashConfig:
     """Stage 5: standing after the switch before success is judged [s]."""
     max_race_s: float | None = None
     """A trial not past the finish line this long after the start signal fails [s]; default
-    (None): twice the ideal race time at the target speed plus the ramp, at least 30 s."""
+    (None): twice the ideal race time at the target speed plus the ramp, at least 30 s. Either
+    must lie in `MAX_RACE_RANGE`; a default beyond it (a very slow speed) is refused naming
+    the speed and how the default was derived."""
     still_speed: float = 0.05
     """Success: the pelvis's mean horizontal speed over the last `still_window_s` of the hold
     (net displacement / time) below this [m/s]."""
@@ -113,12 +119,20 @@ class DashConfig:
             "neg_speed": (self.neg_speed, -1.0, 0.0),
             "neg_min_s": (self.neg_min_s, 0.0, 60.0),
             "hold_s": (self.hold_s, 0.0, 600.0),
-            "max_race_s": (self.race_limit_s, 0.1, 3600.0),
             "still_speed": (self.still_speed, 0.0, 10.0),
             "still_window_s": (self.still_window_s, 0.0, 600.0),
             "contact_force": (self.contact_force, 0.0, 1000.0),
         }
+        if self.max_race_s is not None:  # only a given one; the default is derived, below
+            checks["max_race_s"] = (self.max_race_s, *MAX_RACE_RANGE)
         check_ranges("DashConfig", checks)
+        if self.max_race_s is None and not self.race_limit_s <= MAX_RACE_RANGE[1]:
+            raise ValueError(
+                f"DashConfig.speed={self.speed} m/s: the default race limit "
+                f"2*(distance/speed + accel_s) = 2*({self.distance:g}/{self.speed:g} + "
+                f"{self.accel_s:g}) = {self.race_limit_s:g} s exceeds {MAX_RACE_RANGE[1]:g} s; "
+                "raise the speed (or shorten the distance) or set --max-race-s"
+            )
 
     @property
     def race_limit_s(self) -> float:
