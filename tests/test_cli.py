@@ -214,9 +214,6 @@ def test_eval_run_bad_input(random_policy: str, capsys) -> None:
         (["--envs", "0"], "train.envs=0: allowed range [1, 1000000]"),
         (["--max-seconds", "-1"], "train.max_seconds=-1.0: allowed range (0.0, "),
         (["--ppo.gamma", "1.5"], "gamma=1.5: allowed range"),
-        (["--task.num-envs", "512"], "train.task.num_envs=512: set by --envs (now 128)"),
-        (["--task.seed", "3"], "train.task.seed=3: set by --seed (now 0)"),
-        (["--ppo.seed", "3"], "train.ppo.seed=3: set by --seed (now 0)"),
     ],
 )
 def test_train_bad_input_touches_nothing(tmp_path, capsys, flags: list[str], msg: str) -> None:
@@ -226,6 +223,32 @@ def test_train_bad_input_touches_nothing(tmp_path, capsys, flags: list[str], msg
         main(["train", "run", "--out", str(out), "--no-progress", *flags])
     assert e.value.code == 2
     assert msg in " ".join(re.sub("[\u2500-\u257f]", " ", capsys.readouterr().err).split())
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("flags", "msg"),
+    [
+        (["--task.num-envs", "512"], "--task.num-envs 512: set by --envs (now 4)"),
+        # a value equal to the config's own default is as dropped as any other
+        (["--task.num-envs", "64"], "--task.num-envs 64: set by --envs (now 4); give --envs 64"),
+        (["--task.num_envs=64"], "--task.num-envs 64: set by --envs (now 4)"),
+        (["--task.nthread", "2"], "--task.nthread 2: set by --threads (now 1); give --threads 2"),
+        (["--task.seed", "0", "--seed", "3"], "--task.seed 0: set by --seed (now 3)"),
+        (["--ppo.seed=0", "--seed", "3"], "--ppo.seed 0: set by --seed (now 3); give --seed 0"),
+    ],
+)
+def test_train_refuses_a_flag_that_envs_threads_or_seed_override(
+    tmp_path, capsys, flags: list[str], msg: str
+) -> None:
+    """--envs / --threads / --seed set the task's num_envs / nthread / seed and the learner's
+    seed: the shadowed flag, given in either spelling, is refused naming both flags, whatever
+    its value (one equal to the config's default was silently overridden), before training."""
+    out = tmp_path / "run"
+    tiny = ["--envs", "4", "--threads", "1", "--ppo.num-mini-batches", "1", "--samples", "1"]
+    assert main(["train", "run", "--out", str(out), "--no-progress", *tiny, *flags]) == 2
+    err = capsys.readouterr().err
+    assert f"error: {msg}" in err and "Traceback" not in err
     assert not out.exists()
 
 

@@ -326,6 +326,22 @@ def test_stop_before_learn_is_honoured_and_cleared(tmp_path: Path) -> None:
     assert not out["interrupted"] and out["iteration"] == 1
 
 
+def test_model_summary_is_replaced_by_a_rename(tmp_path: Path) -> None:
+    """model.txt is written to a temp file and renamed over the old one, not rewritten in place
+    (a reader or a crash never sees it half-written): another link to the old file keeps its
+    text. No iteration runs (a stop asked for before learn())."""
+    out = tmp_path / "run"
+    out.mkdir()
+    (tmp_path / "old.txt").write_text("old summary")
+    os.link(tmp_path / "old.txt", out / "model.txt")
+    runner = Runner(ReachEnv(), small_ppo(), train_cfg(out, 10**9))
+    runner.request_stop(reason="budget")
+    assert runner.learn()["iteration"] == 0
+    assert (tmp_path / "old.txt").read_text() == "old summary"
+    assert (out / "model.txt").read_text() == runner.model_summary
+    assert not list(out.glob(".model.txt.*"))  # no temp file left behind
+
+
 def test_export_policy_folder(tmp_path: Path) -> None:
     ppo = small_ppo(actor_rnn_hidden_dim=128, actor_hidden_dims=(128, 128))
     runner = Runner(ReachEnv(), ppo, train_cfg(tmp_path / "run", 8 * ppo.num_steps_per_env))

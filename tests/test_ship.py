@@ -106,6 +106,7 @@ def _files(folder: Path) -> dict[str, bytes]:
         (["--eval-seconds", "-1"], "--eval-seconds -1.0"),
         (["--checkpoint", "STAND"], "trained on task 'stand'; use `ship stand`"),
         (["--checkpoint", "JUNK"], "junk.pt"),
+        (["--eval-seconds", "0", "--speeds", "1"], "--speeds with --eval-seconds 0"),
     ],
 )
 def test_a_refused_ship_leaves_the_folder_as_it_was(
@@ -121,7 +122,7 @@ def test_a_refused_ship_leaves_the_folder_as_it_was(
     capsys.readouterr()
     assert main([*argv, *(swap.get(f, f) for f in flags)]) == 2
     assert message in capsys.readouterr().err
-    assert _files(out) == before and not (out / ".shipping").exists()
+    assert _files(out) == before and not (tmp_path / ".run.shipping").exists()
 
 
 def test_a_ship_that_fails_midway_leaves_the_folder_as_it_was(
@@ -140,7 +141,7 @@ def test_a_ship_that_fails_midway_leaves_the_folder_as_it_was(
     monkeypatch.setattr(E, "evaluate_run", broken)
     assert main([*argv, "--eval-seconds", "4"]) == 2
     assert "the evaluation broke" in capsys.readouterr().err
-    assert _files(out) == before and not (out / ".shipping").exists()
+    assert _files(out) == before and not (tmp_path / ".run.shipping").exists()
     # re-shipping from the folder's own checkpoint keeps it where it is
     again = ["ship", "run", "--checkpoint", str(out / "checkpoint.pt"), "--out", str(out)]
     assert main([*again, "--eval-seconds", "0", "--no-keep-checkpoint"]) == 0
@@ -159,3 +160,92 @@ def test_a_ship_that_fails_midway_leaves_the_folder_as_it_was(
     # a failed first ship leaves no folder behind
     assert main([*argv[:-1], str(tmp_path / "new"), "--eval-seconds", "4"]) == 2
     assert not (tmp_path / "new").exists()
+
+
+def test_ship_stand_refuses_evaluation_inputs_it_would_skip(checkpoints, tmp_path, capsys) -> None:
+    argv = [
+        "ship",
+        "stand",
+        "--checkpoint",
+        str(checkpoints["stand"]),
+        "--out",
+        str(tmp_path / "s"),
+    ]
+    assert main([*argv, "--trials", "0", "--library", "/nonexistent.npz"]) == 2
+    assert "--library with --trials 0" in capsys.readouterr().err and not (tmp_path / "s").exists()
+
+
+def test_ship_copies_the_checkpoints_own_curve_only(checkpoints, tmp_path, capsys) -> None:
+    """A kept checkpoint's `<stem>_metrics.csv` is its curve; a metrics.csv beside it that ends
+    before the checkpoint's iteration is another run's and is not copied."""
+    import shutil
+
+    src = checkpoints["run"]
+    curve = (src.parent / "metrics.csv").read_text()
+    kept = tmp_path / "kept"
+    kept.mkdir()
+    shutil.copy(src, kept / "mine.pt")
+    (kept / "mine_metrics.csv").write_text(curve)
+    (kept / "metrics.csv").write_text(curve.splitlines()[0] + "\n")  # another, empty curve
+    argv = ["--eval-seconds", "0", "--no-keep-checkpoint"]
+    assert (
+        main(
+            [
+                "ship",
+                "run",
+                "--checkpoint",
+                str(kept / "mine.pt"),
+                "--out",
+                str(tmp_path / "a"),
+                *argv,
+            ]
+        )
+        == 0
+    )
+    assert (tmp_path / "a" / "metrics.csv").read_text() == curve
+    (kept / "mine_metrics.csv").unlink()
+    capsys.readouterr()
+    assert (
+        main(
+            [
+                "ship",
+                "run",
+                "--checkpoint",
+                str(kept / "mine.pt"),
+                "--out",
+                str(tmp_path / "b"),
+                *argv,
+            ]
+        )
+        == 0
+    )
+    assert not (tmp_path / "b" / "metrics.csv").exists()
+    assert "before the checkpoint's 1: not this policy's curve" in capsys.readouterr().out
+
+
+def test_a_ship_killed_before_the_moves_leaves_no_folder(
+    checkpoints, tmp_path, monkeypatch
+) -> None:
+    """The stage is beside --out: an interrupt (SIGINT here; SIGTERM skips every handler)
+    before the moves creates no --out at all."""
+    import cassie_dash.learn.policy as P
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(P, "export_policy", interrupted)
+    out = tmp_path / "fresh"
+    with pytest.raises(KeyboardInterrupt):
+        main(
+            [
+                "ship",
+                "run",
+                "--checkpoint",
+                str(checkpoints["run"]),
+                "--out",
+                str(out),
+                "--eval-seconds",
+                "0",
+            ]
+        )
+    assert not out.exists() and not (tmp_path / ".fresh.shipping").exists()

@@ -171,6 +171,30 @@ def test_what_stops_a_run_is_said_before_anything_is_built(trained, tmp_path, ca
     assert "holds another run" in err and "own run folder" not in err
 
 
+def test_an_out_below_a_file_is_refused_before_anything_is_built(tmp_path, capsys) -> None:
+    """--out FILE/sub: one error line naming the file, exit 2 (was a NotADirectoryError
+    traceback once the task was built)."""
+    (tmp_path / "text.pt").write_text("x")
+    out = tmp_path / "text.pt" / "sub"
+    argv = ["train", "run", *TINY, "--envs", "4", "--ppo.num-mini-batches", "1", "--samples", "1"]
+    assert main([*argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"error: --out {out}: {tmp_path / 'text.pt'} is a file, not a folder" in err
+    assert "Traceback" not in err
+
+
+@pytest.mark.parametrize("flag", ["--random-episode-starts", "--no-random-episode-starts"])
+def test_random_episode_starts_are_refused_on_a_resume(trained, tmp_path, capsys, flag) -> None:
+    """The runner draws random episode clocks at a fresh start only: with --resume the flag
+    would be dropped without a word, so it is refused (before anything is built)."""
+    out = tmp_path / "resumed"
+    argv = ["train", "run", *TINY, "--out", str(out), "--resume", str(trained), flag]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "error: --random-episode-starts acts at a fresh start only: drop it with --resume" in err
+    assert not out.exists()
+
+
 @pytest.mark.parametrize(
     ("substeps", "timestep"), [(12, 0.025 / 12), (50, 0.0005), (25, 0.001), (5, 0.005)]
 )
@@ -201,6 +225,37 @@ def test_train_stand_records_whose_pose_library_it_learned(tmp_path) -> None:
     argv += ["--samples", "1", "--out", str(out), *poses]
     assert main(argv) == 0
     assert _config(out / "latest.pt")["train"]["extra"]["pose_library_policy"] == source
+
+
+def test_train_stand_refuses_a_pose_library_given_that_is_not_one(
+    tmp_path, capsys, monkeypatch
+) -> None:
+    """A --task.pose-library that is missing, a folder, not an .npz, or an .npz that is not a
+    pose library: one error line, exit 2, no run folder (a missing one fell back to nominal
+    starts without a word, the others were tracebacks). The default library, absent, still
+    falls back to nominal starts, and says so."""
+    (tmp_path / "folder").mkdir()
+    (tmp_path / "poses.txt").write_text("x")
+    (tmp_path / "bad.npz").write_text("x")
+    out = tmp_path / "stand"
+    argv = ["train", "stand", *TINY, "--envs", "4", "--ppo.num-mini-batches", "1"]
+    argv += ["--samples", "1", "--out", str(out)]
+    for name, why in [
+        ("missing.npz", "no such file"),
+        ("folder", "a folder"),
+        ("poses.txt", "not an .npz file"),
+    ]:
+        assert main([*argv, "--task.pose-library", str(tmp_path / name)]) == 2
+        err = capsys.readouterr().err
+        assert f"error: --task.pose-library {tmp_path / name}: {why}; give the .npz" in err
+        assert not out.exists()
+    assert main([*argv, "--task.pose-library", str(tmp_path / "bad.npz")]) == 2
+    err = capsys.readouterr().err
+    assert f"error: pose library {tmp_path / 'bad.npz'}: not an .npz of arrays" in err
+    assert "Traceback" not in err and not out.exists()
+    monkeypatch.chdir(tmp_path)  # no policies/poses.npz here
+    assert main(argv) == 0
+    assert "pose library policies/poses.npz missing: nominal starts only" in capsys.readouterr().out
 
 
 def test_the_runs_own_options_reach_the_runner(tmp_path, capsys) -> None:

@@ -58,6 +58,8 @@ def read_json(path: str | os.PathLike, what: str) -> object:
         return json.loads(Path(path).read_text(encoding="utf-8"))
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise ValueError(f"{what} {path}: not a JSON file ({e})") from None
+    except IsADirectoryError:
+        raise ValueError(f"{what} {path}: is a folder, not a JSON file") from None
 
 
 def csv_text(rows: list[dict[str, Any]]) -> str:

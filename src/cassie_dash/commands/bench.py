@@ -35,14 +35,35 @@ class BenchWarpArgs:
     """Time the whole running task (rewards, observations, resets) instead of the simulator."""
 
     def __post_init__(self) -> None:
+        if not self.worlds:
+            raise ValueError("bench warp.worlds: give at least one world count, e.g. --worlds 1024")
         checks = {"substeps": (self.substeps, 1, 1000), "steps": (self.steps, 1, 10**6)}
         checks |= {f"worlds[{i}]": (n, 1, 10**7) for i, n in enumerate(self.worlds)}
         check_ranges("bench warp", checks)
 
 
+def _check_warp_device(device: str) -> None:
+    """A torch device that exists here (CUDA: a GPU present), before Warp is loaded."""
+    import torch
+
+    try:
+        dev = torch.device(device)
+    except RuntimeError:
+        raise ValueError(f"--device {device!r}: not a torch device (cuda:0, cpu, ...)") from None
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise ValueError(f"--device {device}: no CUDA device on this machine (try --device cpu)")
+
+
 @command("bench warp", "policy steps/s of the MuJoCo Warp backend (GPU)")
 def bench_warp_cmd(argv: list[str], prog: str) -> int:
+    from cassie_dash.commands.common import guarded
+
     args = tyro.cli(BenchWarpArgs, args=argv, prog=prog)
+    return guarded(lambda: _bench_warp(args))
+
+
+def _bench_warp(args: BenchWarpArgs) -> int:
+    _check_warp_device(args.device)
     for n in args.worlds:
         print(json.dumps(_bench_one(n, args.substeps, args.steps, args.device, args.task)))
         sys.stdout.flush()

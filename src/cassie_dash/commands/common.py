@@ -33,7 +33,31 @@ def check_threads(threads: int) -> None:
 
 
 def load_run_policy(path: str) -> Any:
-    from cassie_dash.dash.trials import RUN_OBS_DIM, require_policy
-    from cassie_dash.learn.policy import Policy
+    """The running policy at `path` (a standing one is refused by name)."""
+    from cassie_dash.dash.trials import load_role
 
-    return Policy.load(require_policy(path, "run"), obs_dim=RUN_OBS_DIM)
+    return load_role(path, "run")
+
+
+def flag_given(argv: list[str], *flags: str) -> bool:
+    """Whether any of ``flags`` is on the command line, as ``--flag V`` or ``--flag=V``, with
+    its words joined by ``-`` or ``_`` (tyro takes both): a flag given with its default value
+    is still given, which comparing the parsed value with the default cannot tell."""
+    want = {f.lstrip("-").replace("_", "-") for f in flags}
+    for a in argv:
+        if a == "--":
+            break
+        if a.startswith("--") and a[2:].split("=", 1)[0].replace("_", "-") in want:
+            return True
+    return False
+
+
+def flag_value(argv: list[str], flag: str) -> str | None:
+    """The value of ``flag`` in ``argv`` (``--flag V`` or ``--flag=V``; the last one wins)."""
+    value = None
+    for i, a in enumerate(argv):
+        if a == flag and i + 1 < len(argv):
+            value = argv[i + 1]
+        elif a.startswith(flag + "="):
+            value = a.split("=", 1)[1]
+    return value

@@ -174,13 +174,13 @@ def _frame_text(ev: Evaluation, w: int, qpos, stance, load):
 def eval_run_cmd(argv: list[str], prog: str) -> int:
     args = tyro.cli(EvalRunArgs, args=argv, prog=prog)
     from cassie_dash.analysis.evaluate import as_dicts, first_episodes, run_evaluation
+    from cassie_dash.commands.common import load_run_policy
     from cassie_dash.gait.schedule import past_its_range, resolve
     from cassie_dash.learn.interface import say_randomization, warn_other_policy
-    from cassie_dash.learn.policy import Policy
 
     try:
         speeds = _checked_speeds(args)
-        policy = Policy.load(args.policy)
+        policy = load_run_policy(args.policy)
         warn_other_policy(args.schedule, args.policy)
         schedule = resolve(args.schedule)
         past = past_its_range(schedule, speeds)
@@ -268,7 +268,7 @@ def stand_eval(args: EvalStandArgs) -> dict:
         select_starts,
     )
     from cassie_dash.dash.phases import GaitPhases
-    from cassie_dash.learn.policy import Policy
+    from cassie_dash.dash.trials import load_role
     from cassie_dash.model.constants import NOMINAL_QPOS
     from cassie_dash.tasks.stand import load_pose_library
 
@@ -281,7 +281,7 @@ def stand_eval(args: EvalStandArgs) -> dict:
         raise ValueError(f"--trials {args.trials}: allowed range [1, 10000]")
     if not 0 < args.nominal_seconds <= 3600:  # also NaN
         raise ValueError(f"--nominal-seconds {args.nominal_seconds}: allowed range (0, 3600] s")
-    policy = Policy.load(args.policy)
+    policy = load_role(args.policy, "stand")
     lib = load_pose_library(args.library)
     apex = None
     if not random_only:

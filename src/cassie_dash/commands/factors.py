@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 from cassie_dash.cli import _table, command, emit_json
-from cassie_dash.commands.common import guarded, parse
+from cassie_dash.commands.common import guarded, load_run_policy, parse
 from cassie_dash.sim.randomize import RandomizationConfig
 
 
@@ -51,12 +51,16 @@ class EvalFactorsArgs:
 
 
 def _speeds(text: str) -> list[float]:
+    """The speed list; a speed given twice is refused (the rows pair by speed)."""
     try:
-        return [float(s) for s in text.split(",")]
+        speeds = [float(s) for s in text.split(",")]
     except ValueError:
         raise ValueError(
             f"--speeds {text!r}: expected comma-separated numbers, e.g. 3.5,4"
         ) from None
+    if len(set(speeds)) != len(speeds):
+        raise ValueError(f"--speeds {text}: a speed given twice; give each once")
+    return speeds
 
 
 @command(
@@ -74,7 +78,6 @@ def _run(args: EvalFactorsArgs) -> int:
     from cassie_dash.gait.schedule import resolve
     from cassie_dash.io import atomic_write_text, check_out, csv_text
     from cassie_dash.learn.interface import say_randomization
-    from cassie_dash.learn.policy import Policy
 
     speeds = _speeds(args.speeds)
     if not 1 <= args.episodes <= 10_000:
@@ -86,7 +89,7 @@ def _run(args: EvalFactorsArgs) -> int:
     if args.out is not None:
         check_out(args.out, "file")
     modes = ("alone", "without") if args.mode == "both" else (args.mode,)
-    policy = Policy.load(args.policy)
+    policy = load_run_policy(args.policy)
     say_randomization(policy, args.randomization)
     n = len(variants(args.randomization, modes))
     with Progress(transient=True) as bar:

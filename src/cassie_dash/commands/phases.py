@@ -23,7 +23,7 @@ def check_shipped_out(args, default_out: str, why: str = "") -> None:
     """Refuse to overwrite a shipped file (`default_out`, the `--out` default) with what was
     measured on another policy (or, `why`, on other settings): the shipped dash, tests and
     docs read it, and it cannot always be regenerated bit for bit on another CPU."""
-    if Path(args.out) != Path(default_out):
+    if Path(args.out).resolve() != Path(default_out).resolve():
         return
     if Path(args.policy).resolve() != Path(SHIPPED_POLICY).resolve():
         why = f"--policy {args.policy} is not {SHIPPED_POLICY}"

@@ -110,6 +110,9 @@ def _check(args: ShipArgs | ShipStandArgs, task: str) -> None:
     if isinstance(args, ShipStandArgs):
         if not 0 <= args.trials <= 10_000:
             raise ValueError(f"--trials {args.trials}: allowed range [0, 10000] (0 skips it)")
+        given = [f for f in ("library", "phases") if getattr(args, f) != getattr(ShipStandArgs, f)]
+        if args.trials == 0 and given:
+            raise ValueError(f"--{given[0]} with --trials 0: the evaluation it is for is skipped")
         needs = [args.library] + ([] if args.phases.lower() == "none" else [args.phases])
         for f in needs if args.trials > 0 else []:
             if not Path(f).is_file():
@@ -124,6 +127,8 @@ def _check(args: ShipArgs | ShipStandArgs, task: str) -> None:
                 "taken after 3 s)"
             )
         _speeds(args)
+        if args.eval_seconds == 0 and args.speeds != ShipArgs.speeds:
+            raise ValueError("--speeds with --eval-seconds 0: the evaluation it is for is skipped")
 
 
 def _ship(args: ShipArgs | ShipStandArgs) -> int:
@@ -136,20 +141,21 @@ def _ship(args: ShipArgs | ShipStandArgs) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     out = Path(args.out)
-    created = not out.exists()
-    out.mkdir(parents=True, exist_ok=True)
-    stage = out / ".shipping"  # inside: the moves below stay on one filesystem
+    # beside --out (one filesystem for the moves), so that a ship killed before the moves
+    # leaves --out as it was, not even created; the next ship clears a stage left behind
+    stage = out.parent / f".{out.name}.shipping"
     shutil.rmtree(stage, ignore_errors=True)
-    built = False
+    stage.mkdir(parents=True)
     try:
         _build(args, stage)
-        built = True
     except (ValueError, FileNotFoundError) as e:
+        shutil.rmtree(stage, ignore_errors=True)
         print(f"error: {e} ({args.out} is unchanged)", file=sys.stderr)
         return 2
-    finally:
-        if not built:
-            shutil.rmtree(out if created else stage, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        raise
+    out.mkdir(parents=True, exist_ok=True)
     try:
         written = sorted(f for f in stage.iterdir() if f.is_file())
         for f in written:
@@ -200,8 +206,27 @@ def _build(args: ShipArgs | ShipStandArgs, stage: Path) -> None:
             "speeds": rows,
         }
     atomic_write_text(meta_path, json.dumps(meta, indent=2))
-    metrics = ckpt.parent / "metrics.csv"
-    if metrics.exists():
+    metrics = _curve_of(ckpt, int(meta.get("iteration", -1)))
+    if metrics is not None:
         atomic_write(stage / "metrics.csv", lambda tmp: shutil.copyfile(metrics, tmp))
     if args.keep_checkpoint:
         atomic_write(stage / "checkpoint.pt", lambda tmp: shutil.copyfile(ckpt, tmp))
+
+
+def _curve_of(ckpt: Path, iteration: int) -> Path | None:
+    """The learning curve beside a checkpoint: `<stem>_metrics.csv` (a kept checkpoint's, as in
+    policies/campaign/) or the run folder's `metrics.csv`, if its last row reaches the
+    checkpoint's iteration (another run's curve is not this policy's: skipped, said)."""
+    for f in (ckpt.with_name(f"{ckpt.stem}_metrics.csv"), ckpt.parent / "metrics.csv"):
+        if not f.is_file():
+            continue
+        lines = f.read_text().strip().splitlines()
+        try:
+            last = int(float(lines[-1].split(",")[0])) if len(lines) > 1 else -1
+        except ValueError:
+            last = -1
+        if last >= iteration:
+            return f
+        print(f"note: {f} ends at iteration {last}, before the checkpoint's {iteration}: "
+              "not this policy's curve, not copied")  # fmt: skip
+    return None

@@ -13,6 +13,7 @@ import tyro
 
 from cassie_dash.checks import check_ranges
 from cassie_dash.cli import command
+from cassie_dash.commands.common import BAD_INPUT, flag_given, flag_value
 from cassie_dash.learn.config import PPOConfig, TrainConfig, config_from_dict, config_to_dict
 from cassie_dash.model.mjcf import ModelConfig
 from cassie_dash.tasks import registry
@@ -81,7 +82,7 @@ class _TrainArgs:
     """Iterations between TensorBoard writes (metrics.csv gets every iteration)."""
     random_episode_starts: bool = False
     """At a fresh start, seeded random episode clocks, so that time-outs do not all fall due
-    in one iteration (rsl_rl's init_at_random_ep_len)."""
+    in one iteration (rsl_rl's init_at_random_ep_len); refused with --resume."""
     check_for_nan: bool = True
     """Stop with an error if the task hands the learner a NaN observation or reward (a check
     that the task's own guard held: a diverging world is flagged, reset and its NaN zeroed), or
@@ -98,28 +99,6 @@ class _TrainArgs:
         if self.max_seconds is not None:
             checks["max_seconds"] = (self.max_seconds, 0.0, 1e9)
         check_ranges("train", checks, open_low=("max_seconds",))
-        self._refuse_shadowed()
-
-    def _refuse_shadowed(self) -> None:
-        """--envs / --threads / --seed set the task's num_envs / nthread / seed and the
-        learner's seed: a different --task.num-envs, --ppo.seed (etc.) would be dropped without
-        a word, so it is an error instead."""
-        task = getattr(self, "task", None)
-        if task is None:
-            return
-        default = type(self).__dataclass_fields__["task"].default_factory()  # type: ignore[misc]
-        for group, cfg, base, name, flag, value in (
-            ("task", task, default, "num_envs", "--envs", self.envs),
-            ("task", task, default, "nthread", "--threads", self.threads),
-            ("task", task, default, "seed", "--seed", self.seed),
-            ("ppo", self.ppo, campaign_ppo(), "seed", "--seed", self.seed),
-        ):
-            given = getattr(cfg, name)
-            if given != getattr(base, name) and given != value:
-                raise ValueError(
-                    f"train.{group}.{name}={given}: set by {flag} (now {value}); "
-                    f"give {flag} {given} instead"
-                )
 
 
 @dataclass
@@ -186,11 +165,14 @@ def preflight(args: TrainRunArgs | TrainStandArgs) -> str | None:
     device, the PPO mini-batches against the worlds."""
     import torch
 
+    from cassie_dash.io import check_out
     from cassie_dash.learn.checkpoint import LATEST
 
+    try:
+        check_out(args.out, "dir")  # a file, or a folder below a file
+    except ValueError as e:
+        return str(e)
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        return f"--out {args.out}: exists and is not a folder"
     held = (out / LATEST).exists() or (out / "metrics.csv").exists()
     if held and args.resume is None and not args.overwrite:
         resume = f"--resume {out / LATEST} goes on with it, " if (out / LATEST).exists() else ""
@@ -230,12 +212,11 @@ def _train(name: str, args: TrainRunArgs | TrainStandArgs) -> int:
 
     refused = preflight(args)
     if refused:
-        print(f"train {name}: {refused}", file=sys.stderr)
-        return 2
+        return _refuse(refused)
     task_cfg = replace(args.task, num_envs=args.envs, nthread=args.threads, seed=args.seed)
     lib = getattr(task_cfg, "pose_library", None)
-    if lib and not Path(lib).exists():
-        print(f"pose library {lib} missing: nominal starts only")
+    if lib and not Path(lib).exists():  # the default one (a given one is checked by _refused)
+        print(f"pose library {lib} missing: nominal starts only (--task.pose-library sets one)")
         task_cfg = replace(task_cfg, pose_library=None)
     extra = {}
     if getattr(task_cfg, "pose_library", None):
@@ -244,11 +225,14 @@ def _train(name: str, args: TrainRunArgs | TrainStandArgs) -> int:
         source = pose_library_source(task_cfg.pose_library)  # whose stop states it catches
         extra["pose_library_policy"] = (source or {}).get("policy")
     sim = None
-    if args.backend == "warp":
-        from cassie_dash.sim.warp import WarpSim
+    try:  # a config the task refuses (a pose library that is not one, ...): one error line
+        if args.backend == "warp":
+            from cassie_dash.sim.warp import WarpSim
 
-        sim = WarpSim(args.envs, 1, task_cfg.model, device=args.device)
-    env = registry.make(name, task_cfg, sim=sim)
+            sim = WarpSim(args.envs, 1, task_cfg.model, device=args.device)
+        env = registry.make(name, task_cfg, sim=sim)
+    except (ValueError, FileNotFoundError) as e:
+        return _refuse(str(e))
     ppo = replace(args.ppo, seed=args.seed)
     train = TrainConfig(
         task=name,
@@ -298,17 +282,6 @@ def _train(name: str, args: TrainRunArgs | TrainStandArgs) -> int:
 A = TypeVar("A", TrainRunArgs, TrainStandArgs)
 
 
-def _flag_value(argv: list[str], flag: str) -> str | None:
-    """The value of ``flag`` in ``argv`` (``--flag V`` or ``--flag=V``; the last one wins)."""
-    value = None
-    for i, a in enumerate(argv):
-        if a == flag and i + 1 < len(argv):
-            value = argv[i + 1]
-        elif a.startswith(flag + "="):
-            value = a.split("=", 1)[1]
-    return value
-
-
 def resume_defaults(cls: type[A], name: str, path: str) -> tuple[A, list[str], int]:
     """The flags' defaults for resuming ``path``: the task, PPO settings, worlds, seed and sample
     budget it was trained with, so that a resume continues that run and a flag changes only what
@@ -325,7 +298,7 @@ def resume_defaults(cls: type[A], name: str, path: str) -> tuple[A, list[str], i
     base = cls()
     task, missing, unknown = config_from_dict(type(base.task), config.get("env", {}))
     ppo, missing_ppo, unknown_ppo = config_from_dict(PPOConfig, config.get("ppo", {}))
-    # --envs / --threads / --seed carry these (see _refuse_shadowed)
+    # --envs / --threads / --seed carry these (see _refused)
     task = replace(
         task, num_envs=base.task.num_envs, nthread=base.task.nthread, seed=base.task.seed
     )
@@ -350,6 +323,41 @@ def resume_defaults(cls: type[A], name: str, path: str) -> tuple[A, list[str], i
     return defaults, notes, int(data["samples"])
 
 
+# (config, field, the flag that sets it): --envs / --threads / --seed carry these
+_SHADOWED = [("task", "num_envs", "envs"), ("task", "nthread", "threads")]
+_SHADOWED += [("task", "seed", "seed"), ("ppo", "seed", "seed")]
+
+
+def _refused(args: TrainRunArgs | TrainStandArgs, argv: list[str]) -> str | None:
+    """A flag given that the run would drop without a word (None: none): a --task.num-envs
+    (etc.) that --envs / --threads / --seed override (by whether it is in ``argv``: one equal
+    to the config's default slipped through a comparison with it), random episode starts on a
+    resume (they act at a fresh start only), a pose library given that is not an .npz file."""
+    for group, key, by in _SHADOWED:
+        flag = f"--{group}.{key.replace('_', '-')}"
+        given, value = getattr(getattr(args, group), key), getattr(args, by)
+        if flag_given(argv, flag) and given != value:
+            return f"{flag} {given}: set by --{by} (now {value}); give --{by} {given} instead"
+    starts = ("--random-episode-starts", "--no-random-episode-starts")
+    if args.resume is not None and (args.random_episode_starts or flag_given(argv, *starts)):
+        return "--random-episode-starts acts at a fresh start only: drop it with --resume"
+    lib = getattr(args.task, "pose_library", None)
+    if lib and flag_given(argv, "--task.pose-library"):
+        p = Path(lib)
+        why = "no such file" if not p.exists() else "a folder" if p.is_dir() else None
+        if why or p.suffix != ".npz":
+            return (
+                f"--task.pose-library {lib}: {why or 'not an .npz file'}; give the .npz "
+                "`cassie-dash poses` records, or --task.pose-library None (nominal starts)"
+            )
+    return None
+
+
+def _refuse(message: str) -> int:
+    print(f"error: {message}", file=sys.stderr)
+    return BAD_INPUT
+
+
 def _flat(cfg: object, prefix: str = "") -> dict[str, object]:
     out: dict[str, object] = {}
     for k, v in (config_to_dict(cfg) if not isinstance(cfg, dict) else cfg).items():
@@ -357,18 +365,17 @@ def _flat(cfg: object, prefix: str = "") -> dict[str, object]:
     return out
 
 
-def _parse(cls: type[A], name: str, argv: list[str], prog: str) -> A | None:
+def _parse(cls: type[A], name: str, argv: list[str], prog: str) -> A:
     """Parse the flags; with --resume their defaults are the checkpoint's settings, and what
-    the flags change from them is printed (None: the checkpoint cannot be read, already said)."""
-    path = _flag_value(argv, "--resume")
-    if path is None or path == "None":
-        return tyro.cli(cls, args=argv, prog=prog)
-    try:
-        defaults, notes, done = resume_defaults(cls, name, path)
-    except (ValueError, FileNotFoundError) as e:
-        print(f"train {name}: {e}", file=sys.stderr)
-        return None
+    the flags change from them is printed (ValueError: refused)."""
+    path = flag_value(argv, "--resume")
+    fresh = path is None or path == "None"
+    defaults, notes, done = (None, [], 0) if fresh else resume_defaults(cls, name, path)
     args = tyro.cli(cls, args=argv, prog=prog, default=defaults)
+    if refused := _refused(args, argv):
+        raise ValueError(refused)
+    if fresh:
+        return args
     keep = ("task.", "ppo.", "envs", "seed", "samples")
     old, new = _flat(defaults), _flat(args)
     moot = {"ppo.init_std": "the action std goes on from the checkpoint's actor"}
@@ -391,13 +398,19 @@ def _parse(cls: type[A], name: str, argv: list[str], prog: str) -> A | None:
     return args
 
 
+def _command(cls: type[A], name: str, argv: list[str], prog: str) -> int:
+    try:
+        args = _parse(cls, name, argv, prog)
+    except (ValueError, FileNotFoundError) as e:  # a flag refused, a checkpoint unreadable
+        return _refuse(str(e))
+    return _train(name, args)
+
+
 @command("train run", "train the running policy (PPO + LSTM, mirror loss; resumable)")
 def train_run_cmd(argv: list[str], prog: str) -> int:
-    args = _parse(TrainRunArgs, "run", argv, prog)
-    return 2 if args is None else _train("run", args)
+    return _command(TrainRunArgs, "run", argv, prog)
 
 
 @command("train stand", "train the standing policy (resumable)")
 def train_stand_cmd(argv: list[str], prog: str) -> int:
-    args = _parse(TrainStandArgs, "stand", argv, prog)
-    return 2 if args is None else _train("stand", args)
+    return _command(TrainStandArgs, "stand", argv, prog)

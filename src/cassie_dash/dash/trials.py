@@ -83,16 +83,31 @@ def require_policy(path: str | Path, role: str) -> Path:
     return Path(path)
 
 
+def load_role(path: str | Path, role: str) -> Any:
+    """The running ('run', 40 observations) or standing ('stand', 35) policy at `path`; one of
+    the other task is refused by name, not by a shape error deep in a rollout."""
+    from cassie_dash.learn.policy import Policy
+
+    dims = {"run": RUN_OBS_DIM, "stand": STAND_OBS_DIM}
+    names = {RUN_OBS_DIM: "a running policy", STAND_OBS_DIM: "a standing policy"}
+    policy = Policy.load(require_policy(path, role))
+    got = int(policy.obs_dim)
+    if got != dims[role]:
+        what = names.get(got, f"a policy of {got} observations")
+        raise ValueError(
+            f"{path} is {what} ({got} observations); this needs {names[dims[role]]} "
+            f"({dims[role]} observations)"
+        )
+    return policy
+
+
 def load_policies(run_path: str | Path, stand_path: str | Path) -> tuple[Any, Any]:
     """Load the running (40 obs) and standing (35 obs) policies; both are checked first and
     every missing file is named (no substitution)."""
-    from cassie_dash.learn.policy import Policy
-
     gone = [m for m in (_missing(run_path, "run"), _missing(stand_path, "stand")) if m]
     if gone:
         raise FileNotFoundError("; ".join(gone))
-    run = Policy.load(run_path, obs_dim=RUN_OBS_DIM)
-    stand = Policy.load(stand_path, obs_dim=STAND_OBS_DIM)
+    run, stand = load_role(run_path, "run"), load_role(stand_path, "stand")
     warning = stand_tuned_on_other(stand, run_path)
     if warning:
         import sys

@@ -180,7 +180,11 @@ def schedule_path(spec: str | None, default_dir: Path | None = None) -> Path | N
         base = default_dir or Path(__file__).resolve().parents[3] / "policies"
         return base / SHIPPED[spec]
     p = Path(spec)
-    if not p.exists():
+    if p.is_dir():
+        raise ValueError(
+            f"schedule {spec!r} is a folder: give 'hand', 'optimized', 'table' or a JSON file"
+        )
+    if not p.is_file():
         raise ValueError(
             f"schedule {spec!r}: not 'hand', 'optimized', 'table' or an existing JSON file"
         )

@@ -30,6 +30,7 @@ from rsl_rl.env import VecEnv
 from rsl_rl.utils import check_nan
 from tensordict import TensorDict
 
+from cassie_dash.io import atomic_write_text
 from cassie_dash.learn.checkpoint import (
     CHECKPOINT_FORMAT,
     LATEST,
@@ -188,7 +189,7 @@ class Runner:
         self._check_out_dir()
         self._started = True
         logger = MetricsLogger(self.out_dir, self.iteration)
-        (self.out_dir / "model.txt").write_text(self.model_summary)
+        atomic_write_text(self.out_dir / "model.txt", self.model_summary)
         self.alg.train_mode()  # a stop asked for before this call is honoured at once
         if self.train_cfg.init_at_random_ep_len and self.iteration == 0 and not self._resumed:
             self._randomize_episode_lengths()
