@@ -463,3 +463,25 @@ def test_eval_video_overlay_names_each_foots_clock_and_load(random_policy: str) 
         assert lines[4].endswith("fell") != bool(tr.alive[t, 0])
     seen = {(bool(stance[t, 0]), bool(load[t, 0])) for t in range(tr.steps)}
     assert len(seen) >= 2  # the clock moved or the foot did: the line is not constant
+
+
+def test_a_command_group_lists_its_commands(capsys) -> None:
+    """`cassie-dash train` / `train --help`: the train commands (exit 0); `train foo`: unknown."""
+    for argv in (["train"], ["train", "--help"], ["eval", "-h"]):
+        assert main(argv) == 0
+        out = capsys.readouterr().out
+        group = argv[0]
+        listed = [ln.split()[:2] for ln in out.splitlines() if ln.startswith("  ")]
+        assert listed and all(w[0] == group for w in listed), out
+    assert main(["train", "foo"]) == 2
+    assert "unknown command 'train foo'" in capsys.readouterr().err
+
+
+def test_ctrl_c_ends_a_command_with_130(monkeypatch, capsys) -> None:
+    from cassie_dash.cli import COMMANDS
+
+    def interrupted(argv, prog):
+        raise KeyboardInterrupt
+
+    monkeypatch.setitem(COMMANDS, "hang", interrupted)
+    assert main(["hang"]) == 130 and "interrupted" in capsys.readouterr().err

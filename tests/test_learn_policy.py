@@ -153,3 +153,24 @@ def test_an_rsl_rl_actor_exports_and_reloads_with_its_own_actions(
             want = actor(TensorDict({"policy": x}, batch_size=[n]))
             for p in policies:
                 torch.testing.assert_close(p.act(x), want, atol=1e-5, rtol=1e-5)
+
+
+def test_a_malformed_policy_file_is_a_value_error_naming_it(tmp_path: Path) -> None:
+    """A policy.pt without its arch, weights that do not fit it, a meta.json that is not an
+    object or not JSON: one ValueError naming the file, not a KeyError from deep inside."""
+    out = random_policy(hidden=16).save(tmp_path / "pol")
+    good = torch.load(out / "policy.pt", weights_only=True)
+    cases = {
+        "no arch": ({k: v for k, v in good.items() if k != "arch"}, None, "KeyError"),
+        "misfit": (good | {"arch": good["arch"] | {"rnn_hidden_dim": 8}}, None, "size mismatch"),
+        "meta list": (good, "[]", "not a JSON object"),
+        "meta junk": (good, "{junk", "not a JSON file"),
+    }
+    for name, (data, meta, message) in cases.items():
+        d = tmp_path / name.replace(" ", "_")
+        d.mkdir()
+        torch.save(data, d / "policy.pt")
+        (d / "meta.json").write_text(meta if meta is not None else (out / "meta.json").read_text())
+        with pytest.raises(ValueError, match=message) as err:
+            Policy.load(d)
+        assert str(d) in str(err.value), name

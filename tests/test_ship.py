@@ -235,17 +235,6 @@ def test_a_ship_killed_before_the_moves_leaves_no_folder(
 
     monkeypatch.setattr(P, "export_policy", interrupted)
     out = tmp_path / "fresh"
-    with pytest.raises(KeyboardInterrupt):
-        main(
-            [
-                "ship",
-                "run",
-                "--checkpoint",
-                str(checkpoints["run"]),
-                "--out",
-                str(out),
-                "--eval-seconds",
-                "0",
-            ]
-        )
+    argv = ["ship", "run", "--checkpoint", str(checkpoints["run"]), "--out", str(out)]
+    assert main([*argv, "--eval-seconds", "0"]) == 130  # "interrupted"
     assert not out.exists() and not (tmp_path / ".fresh.shipping").exists()

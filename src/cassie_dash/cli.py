@@ -133,6 +133,9 @@ def main(argv: list[str] | None = None) -> int:
     """Dispatch to a command; a reader that closes the pipe early (`| head`) ends it quietly."""
     try:
         return _dispatch(list(sys.argv[1:] if argv is None else argv))
+    except KeyboardInterrupt:  # Ctrl-C: what the command had written atomically stays
+        print("interrupted", file=sys.stderr)
+        return 130
     except BrokenPipeError:
         # the reader is gone: point stdout at /dev/null so the interpreter's final flush is silent
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
@@ -145,14 +148,18 @@ def _dispatch(argv: list[str]) -> int:
         name = " ".join(argv[:n_words])
         if len(argv) >= n_words and name in COMMANDS:
             return COMMANDS[name](argv[n_words:], f"cassie-dash {name}")
-    asked = not argv or argv[0] in ("-h", "--help")
+    group = sorted(n for n in COMMANDS if argv and n.split()[0] == argv[0] and " " in n)
+    rest = argv[1:] if group else argv
+    asked = not rest or rest[0] in ("-h", "--help")  # `cassie-dash train`: its subcommands
     stream = sys.stdout if asked else sys.stderr
     if not asked:
         print(f"error: unknown command {' '.join(argv[:2])!r}", file=stream)
-    print("usage: cassie-dash <command> [flags]   (cassie-dash <command> --help)\n", file=stream)
-    width = max(map(len, COMMANDS))
+    head = f"{argv[0]} <{'|'.join(n.split()[1] for n in group)}>" if group else "<command>"
+    print(f"usage: cassie-dash {head} [flags]   (cassie-dash <command> --help)\n", file=stream)
+    names = group or sorted(COMMANDS)
+    width = max(map(len, names))
     print("commands:", file=stream)
-    for name in sorted(COMMANDS):
+    for name in names:
         print(f"  {name:<{width}}  {SUMMARIES.get(name, '')}".rstrip(), file=stream)
     return 0 if asked else 2
 

@@ -19,7 +19,7 @@ import torch
 from rsl_rl.utils import resolve_nn_activation
 from torch import nn
 
-from cassie_dash.io import atomic_write_text
+from cassie_dash.io import atomic_write_text, read_json
 from cassie_dash.learn.checkpoint import CHECKPOINT_FORMAT, atomic_save, load_torch_file
 
 POLICY_FORMAT = "cassie_dash.policy/1"
@@ -276,39 +276,51 @@ class Policy:
             path = path / POLICY_FILE
         data = load_torch_file(path)
         fmt = data.get("format") if isinstance(data, dict) else None
-        if fmt == POLICY_FORMAT:
-            arch = data["arch"]
-            net = PolicyNet(
-                arch["obs_dim"],
-                arch["action_dim"],
-                arch["rnn_hidden_dim"],
-                arch["rnn_num_layers"],
-                arch["hidden_dims"],
-                arch["activation"],
-                arch["norm_eps"],
-            )
-            net.load_state_dict(data["state_dict"])
-            meta_path = path.with_name(META_FILE)
-            meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {}
-            # folders written before the bound was part of the arch: the training config's
-            clip = arch.get("action_clip", training_action_clip(meta.get("config", {})))
-            net.arch["action_clip"] = None if clip is None else float(clip)
-        elif fmt == CHECKPOINT_FORMAT:
-            config = json.loads(data["config_json"])
-            activation = config.get("ppo", {}).get("activation", "elu")
-            clip = training_action_clip(config)
-            net = PolicyNet.from_rsl_actor(data["actor_state_dict"], activation, clip)
-            meta = meta_from_checkpoint(data, net)
-        else:
+        try:
+            net, meta = _build(data, fmt, path)
+        except (KeyError, TypeError, AttributeError, RuntimeError, json.JSONDecodeError) as e:
             raise ValueError(
-                f"{path} is neither a policy nor a training checkpoint (format={fmt!r})"
-            )
+                f"{path}: a {fmt} file that does not load ({type(e).__name__}: {e})"
+            ) from None
         check_obs_dim(meta, net.obs_dim, path)
         if obs_dim is not None and obs_dim != net.obs_dim:
             raise ValueError(
                 f"policy {path} takes {net.obs_dim} observations, the caller has {obs_dim}"
             )
         return cls(net.to(device), meta)
+
+
+def _build(data: Any, fmt: str | None, path: Path) -> tuple[PolicyNet, dict[str, Any]]:
+    """The network and meta of a loaded policy file or checkpoint (KeyError and the like where
+    a file of that format lacks what it must hold)."""
+    if fmt == POLICY_FORMAT:
+        arch = data["arch"]
+        net = PolicyNet(
+            arch["obs_dim"],
+            arch["action_dim"],
+            arch["rnn_hidden_dim"],
+            arch["rnn_num_layers"],
+            arch["hidden_dims"],
+            arch["activation"],
+            arch["norm_eps"],
+        )
+        net.load_state_dict(data["state_dict"])
+        meta_path = path.with_name(META_FILE)
+        meta = read_json(meta_path, "policy meta") if meta_path.is_file() else {}
+        if not isinstance(meta, dict):
+            raise ValueError(f"{meta_path}: not a JSON object of the policy's metadata")
+        # folders written before the bound was part of the arch: the training config's
+        clip = arch.get("action_clip", training_action_clip(meta.get("config", {})))
+        net.arch["action_clip"] = None if clip is None else float(clip)
+    elif fmt == CHECKPOINT_FORMAT:
+        config = json.loads(data["config_json"])
+        activation = config.get("ppo", {}).get("activation", "elu")
+        clip = training_action_clip(config)
+        net = PolicyNet.from_rsl_actor(data["actor_state_dict"], activation, clip)
+        meta = meta_from_checkpoint(data, net)
+    else:
+        raise ValueError(f"{path} is neither a policy nor a training checkpoint (format={fmt!r})")
+    return net, meta
 
 
 def training_action_clip(config: Mapping[str, Any]) -> float | None:
