@@ -199,7 +199,7 @@ def test_random_episode_starts_are_refused_on_a_resume(trained, tmp_path, capsys
     ("substeps", "timestep"), [(12, 0.025 / 12), (50, 0.0005), (25, 0.001), (5, 0.005)]
 )
 def test_every_25_ms_policy_step_is_accepted(substeps: int, timestep: float) -> None:
-    from cassie_dash.commands.train import _policy_step
+    from cassie_dash.commands.train_checks import policy_step as _policy_step
 
     assert _policy_step(substeps, timestep) is None
     assert "give --task.substeps" in (_policy_step(substeps + 1, timestep) or "")
