@@ -91,7 +91,10 @@ def test_eval_run_out_writes_the_table(random_policy: str, tmp_path, capsys) -> 
     argv = ["eval", "run", "--policy", random_policy, "--speeds", "0,2", "--seconds", "1"]
     argv += ["--settle", "0.5", "--ramp", "0.5"]
     out = tmp_path / "ev"
+    out.mkdir()
+    (out / "speed_0_3ms.mp4").write_bytes(b"an earlier run's video")
     assert main([*argv, "--out", str(out), "--json"]) == 0
+    assert not (out / "speed_0_3ms.mp4").exists()  # it would read as this run's
     res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])["speeds"]
     with open(out / "eval.csv") as f:
         rows = list(csv.DictReader(f))

@@ -135,11 +135,15 @@ def _write_outputs(args: EvalRunArgs, ev: Evaluation, table: list[dict]) -> None
         (stance[-n:, worlds] & up).numpy(), (load[-n:, worlds] & up).numpy(), titles,
     )  # fmt: skip
     print(f"gait diagram: {out / 'gait.png'}")
+    videos = [out / f"speed_{k}_{r['command']:g}ms.mp4" for k, r in enumerate(table)]
+    for old in sorted(set(out.glob("speed_*ms.mp4")) - set(videos if args.video else [])):
+        old.unlink()  # an earlier run's: it would read as this one's
+        print(f"removed stale {old} (not written by this run)")
     if not args.video:
         return
     for k, w in enumerate(worlds):
         qpos = tr.qpos[:, k].numpy().astype("float64")
-        path = out / f"speed_{k}_{table[k]['command']:g}ms.mp4"
+        path = videos[k]
         text = _frame_text(ev, w, qpos, stance[:, w], load[:, w])
         frames = render(ev.env.sim.model_of(w), qpos, text, path, tr.dt, progress=True)
         print(f"video: {path} ({frames} frames)")

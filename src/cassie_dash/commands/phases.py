@@ -91,7 +91,6 @@ def _phases(args: PhasesArgs) -> int:
     }
     ph = GaitPhases(**{**asdict(est), "meta": meta})
     out = Path(args.out)
-    ph.save(out)
     v, apex_tr = tr.valid, tr.stop or tr
     phase, grf = tr.phase[v], tr.grf[v]
     va = apex_tr.valid
@@ -101,6 +100,7 @@ def _phases(args: PhasesArgs) -> int:
     height_png = out.with_name(f"{out.stem}_height.png")
     plot_phase_grf(phase, grf, (ph.crossing_left, ph.crossing_right), grf_png)
     plot_phase_height(foot_phase, z, ph.apex_phase, height_png)
+    ph.save(out)  # last: the JSON the dash reads never stands beside an older run's figures
     if est.meta["fell_worlds"]:
         print(
             f"warning: {est.meta['fell_worlds']} world(s) of {args.worlds} per rollout fell "
