@@ -187,39 +187,15 @@ def test_ship_copies_the_checkpoints_own_curve_only(checkpoints, tmp_path, capsy
     shutil.copy(src, kept / "mine.pt")
     (kept / "mine_metrics.csv").write_text(curve)
     (kept / "metrics.csv").write_text(curve.splitlines()[0] + "\n")  # another, empty curve
-    argv = ["--eval-seconds", "0", "--no-keep-checkpoint"]
-    assert (
-        main(
-            [
-                "ship",
-                "run",
-                "--checkpoint",
-                str(kept / "mine.pt"),
-                "--out",
-                str(tmp_path / "a"),
-                *argv,
-            ]
-        )
-        == 0
-    )
-    assert (tmp_path / "a" / "metrics.csv").read_text() == curve
+
+    def ship(out: str) -> int:
+        argv = ["--checkpoint", str(kept / "mine.pt"), "--out", str(tmp_path / out)]
+        return main(["ship", "run", *argv, "--eval-seconds", "0", "--no-keep-checkpoint"])
+
+    assert ship("a") == 0 and (tmp_path / "a" / "metrics.csv").read_text() == curve
     (kept / "mine_metrics.csv").unlink()
     capsys.readouterr()
-    assert (
-        main(
-            [
-                "ship",
-                "run",
-                "--checkpoint",
-                str(kept / "mine.pt"),
-                "--out",
-                str(tmp_path / "b"),
-                *argv,
-            ]
-        )
-        == 0
-    )
-    assert not (tmp_path / "b" / "metrics.csv").exists()
+    assert ship("b") == 0 and not (tmp_path / "b" / "metrics.csv").exists()
     assert "before the checkpoint's 1: not this policy's curve" in capsys.readouterr().out
 
 
