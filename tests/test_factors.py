@@ -5,6 +5,7 @@ command end to end on a tiny run and its refusals."""
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import fields, replace
 from types import SimpleNamespace
 
@@ -125,6 +126,22 @@ def test_compare_falls_matches_a_plain_loop() -> None:
         F.compare_falls(torch.zeros(3, dtype=torch.bool), torch.zeros(4, dtype=torch.bool))
 
 
+def test_compare_speeds_matches_a_plain_loop() -> None:
+    g = torch.Generator().manual_seed(1)
+    for _ in range(10):
+        a, b = torch.rand(30, generator=g) * 4, torch.rand(30, generator=g) * 4
+        a[3] = float("nan")
+        up = torch.rand(30, generator=g) < 0.7
+        d = [float(a[i] - b[i]) for i in range(30) if up[i] and not math.isnan(float(a[i]))]
+        mean = sum(d) / len(d)
+        sd = math.sqrt(sum((x - mean) ** 2 for x in d) / (len(d) - 1))
+        out = F.compare_speeds(a, b, up)
+        assert out["speed_vs_ref"] == round(mean, 3)
+        assert out["speed_ci"] == round(1.959964 * sd / math.sqrt(len(d)), 3)
+    one = F.compare_speeds(torch.ones(2), torch.zeros(2), torch.tensor([True, False]))
+    assert one == {"speed_vs_ref": 1.0, "speed_ci": None}
+
+
 def test_factor_study_rows_compare_each_variant_with_its_reference(monkeypatch) -> None:
     """A fake evaluation whose worlds fall where damping is drawn (world i falls when
     i % 3 == 0) or efficiency (i % 4 == 0): the rows count and pair those falls per speed."""
@@ -137,7 +154,9 @@ def test_factor_study_rows_compare_each_variant_with_its_reference(monkeypatch) 
         one |= (randomization.efficiency != (1, 1)) & (i % 4 == 0)
         fell = one.repeat(len(spd))
         rows = [SimpleNamespace(mean_speed=v - 0.1) for v in spd]
-        return SimpleNamespace(rows=rows, trace=SimpleNamespace(fell=fell))
+        slow = 0.5 * float(randomization.damping != (1, 1))  # damping costs 0.5 m/s
+        speed = torch.tensor(spd).repeat_interleave(episodes) - slow
+        return SimpleNamespace(rows=rows, trace=SimpleNamespace(fell=fell), world_speed=speed)
 
     monkeypatch.setattr(F, "run_evaluation", fake)
     seen = []
@@ -156,14 +175,15 @@ def test_factor_study_rows_compare_each_variant_with_its_reference(monkeypatch) 
     assert all(r["fell_lo"] <= r["fell_fraction"] <= r["fell_hi"] for r in rows)
     assert by[("all", 3.0)]["p_mcnemar"] is None and by[("all", 3.0)]["mean_speed"] == 2.9
     assert by[("all", 3.0)]["paired"] is None and wd["paired"] is True
+    assert (wd["speed_vs_ref"], wd["speed_ci"]) == (0.5, 0.0)  # paired over 8 standing worlds
+    assert by[("only damping", 4.0)]["speed_vs_ref"] == -0.5
 
 
 def test_unpaired_variants_get_no_mcnemar(monkeypatch) -> None:
     def fake(policy, spd, episodes, **kw):
         fell = (torch.arange(episodes) % 2 == 0).repeat(len(spd))
-        return SimpleNamespace(
-            rows=[SimpleNamespace(mean_speed=1.0)], trace=SimpleNamespace(fell=fell)
-        )
+        tr, speed = SimpleNamespace(fell=fell), torch.ones(episodes * len(spd))
+        return SimpleNamespace(rows=[SimpleNamespace(mean_speed=1.0)], trace=tr, world_speed=speed)
 
     monkeypatch.setattr(F, "run_evaluation", fake)
     rows = {r["variant"]: r for r in F.factor_study(None, [1.0], BASE, episodes=4)}

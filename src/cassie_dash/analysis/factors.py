@@ -117,6 +117,16 @@ def compare_falls(fell: torch.Tensor, ref: torch.Tensor) -> dict[str, Any]:
     }
 
 
+def compare_speeds(speed: torch.Tensor, ref: torch.Tensor, up: torch.Tensor) -> dict[str, Any]:
+    """Paired speed difference over the worlds `up` that fell in neither variant: the mean of
+    speed - ref [m/s] and the half-width of its normal 95 % interval (None under 2 worlds)."""
+    d = (speed - ref)[up & speed.isfinite() & ref.isfinite()].double()
+    if d.numel() < 2:
+        return {"speed_vs_ref": None if d.numel() == 0 else round(float(d[0]), 3), "speed_ci": None}
+    half = 1.959964 * float(d.std(unbiased=True)) / d.numel() ** 0.5
+    return {"speed_vs_ref": round(float(d.mean()), 3), "speed_ci": round(half, 3)}
+
+
 def fall_rows(
     label: str, reference: str | None, speeds: Sequence[float], ev: Any, episodes: int
 ) -> list[dict[str, Any]]:
@@ -137,6 +147,7 @@ def fall_rows(
                 "mean_speed": None if r.mean_speed != r.mean_speed else round(r.mean_speed, 3),
                 "reference": reference,
                 "_fell": fell.clone(),
+                "_speed": ev.world_speed[i * episodes : (i + 1) * episodes].clone(),
             }
         )
     return rows
@@ -154,7 +165,7 @@ def factor_study(
 ) -> list[dict[str, Any]]:
     """Evaluate every variant (`variants`) at each speed, `episodes` randomized worlds each
     (`run_evaluation` with `dr=True`; `eval_kw` passes seconds, ramp_s, schedule, ...), and
-    compare each variant's falls with its reference's, world by world."""
+    compare each variant's falls and speeds with its reference's, world by world."""
     rows: list[dict[str, Any]] = []
     for i, var in enumerate(variants(base, modes)):
         if on_variant is not None:  # a progress hook: variant i is starting
@@ -167,12 +178,17 @@ def factor_study(
             r | {"paired": var.paired if var.reference else None}
             for r in fall_rows(var.label, var.reference, speeds, ev, episodes)
         ]
-    by_key = {(r["variant"], r["command"]): r["_fell"] for r in rows}
+    by_key = {(r["variant"], r["command"]): r for r in rows}
     for r in rows:
         ref = r["reference"]
         blank = {"fell_only_here": None, "fell_only_ref": None, "p_mcnemar": None}
-        paired = ref is not None and r["paired"]
-        r.update(compare_falls(r["_fell"], by_key[(ref, r["command"])]) if paired else blank)
+        blank |= {"speed_vs_ref": None, "speed_ci": None}
+        if ref is None or not r["paired"]:
+            r.update(blank)
+            continue
+        other = by_key[(ref, r["command"])]
+        r.update(compare_falls(r["_fell"], other["_fell"]))
+        r.update(compare_speeds(r["_speed"], other["_speed"], ~r["_fell"] & ~other["_fell"]))
     for r in rows:
-        del r["_fell"]
+        del r["_fell"], r["_speed"]
     return rows
