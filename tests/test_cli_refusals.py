@@ -26,6 +26,14 @@ from cassie_dash.cli import main
          "schedule 'policies' is a folder"),
         (["bench", "warp", "--worlds", "1", "--steps", "1", "--device", "foo"],
          "--device 'foo': not a torch device"),
+        (["ship", "run", "--checkpoint", "policies/run", "--out", "/tmp/never/run"],
+         "checkpoint policies/run is a folder: give its .pt file"),
+        (["train", "run", "--resume", "policies/run", "--out", "/tmp/never/train"],
+         "policies/run is a folder, not a checkpoint file: give policies/run/checkpoint.pt"),
+        (["eval", "stand", "--phases", "policies", "--trials", "1"],
+         "phases file policies is a folder"),
+        (["eval", "run", "--gait-window", "5", "--seconds", "4"],
+         "--gait-window sets gait.png, which only --out DIR writes"),
     ],
 )  # fmt: skip
 def test_refused_before_any_work(argv, message, capsys) -> None:

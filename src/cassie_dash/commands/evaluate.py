@@ -92,6 +92,8 @@ def _checked_speeds(args: EvalRunArgs) -> list[float]:
         )
     if not 0 < args.gait_window <= 60:  # also NaN
         raise ValueError(f"--gait-window {args.gait_window}: allowed range (0, 60] s")
+    if args.out is None and args.gait_window != EvalRunArgs.gait_window:
+        raise ValueError("--gait-window sets gait.png, which only --out DIR writes: add --out")
     if args.video and args.out is None:
         raise ValueError("--video needs --out DIR (where the videos go)")
     if args.out is not None:

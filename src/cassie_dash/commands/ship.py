@@ -99,6 +99,8 @@ def _check(args: ShipArgs | ShipStandArgs, task: str) -> None:
     from cassie_dash.learn.checkpoint import load_checkpoint
 
     ckpt = Path(args.checkpoint)
+    if ckpt.is_dir():
+        raise FileNotFoundError(f"checkpoint {args.checkpoint} is a folder: give its .pt file")
     if not ckpt.is_file():
         raise FileNotFoundError(f"checkpoint {args.checkpoint} not found")
     check_out(args.out, "dir")

@@ -128,6 +128,8 @@ class GaitPhases:
     def load(cls, path: str | Path) -> GaitPhases:
         """Read a phases JSON; a missing file or field gives a clear error."""
         path = Path(path)
+        if path.is_dir():
+            raise FileNotFoundError(f"phases file {path} is a folder: give its phases JSON file")
         if not path.is_file():
             raise FileNotFoundError(
                 f"phases file {path} is missing: make it with "

@@ -105,6 +105,10 @@ def update_latest(target: str | os.PathLike) -> Path:
 def load_torch_file(path: str | os.PathLike, map_location: str | torch.device = "cpu") -> Any:
     """``torch.load(weights_only=True)`` with a clear ``ValueError`` for unreadable files."""
     path = Path(path)
+    if path.is_dir():
+        hint = [f for f in ("checkpoint.pt", "latest.pt", "policy.pt") if (path / f).is_file()]
+        give = f": give {path / hint[0]}" if hint else ": give a .pt file in it"
+        raise FileNotFoundError(f"{path} is a folder, not a checkpoint file{give}")
     if not path.is_file():
         raise FileNotFoundError(f"no such checkpoint file: {path}")
     try:
