@@ -172,6 +172,7 @@ def test_rsl_rl_config_mapping() -> None:
         ({"mirror_coef": -1.0}, "mirror_coef=-1.0"),
         ({"critic_rnn_num_layers": 0}, r"critic_rnn_num_layers=0: allowed range \[1, 2\]"),
         ({"actor_hidden_dims": (128, 0)}, r"actor_hidden_dims=\(128, 0\): each layer in \[1"),
+        ({"critic_hidden_dims": ()}, r"critic_hidden_dims=\(\): .*, 1 layer or more"),
     ],
 )
 def test_ppo_config_rejects_bad_values(kw: dict, msg: str) -> None:
@@ -389,7 +390,13 @@ def test_export_policy_folder(tmp_path: Path) -> None:
 
 def test_bench_train_reports_rates() -> None:
     ppo = small_ppo()
-    out = bench_train(lambda: ReachEnv(), ppo, iterations=1)
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        out = bench_train(lambda: ReachEnv(), ppo, iterations=1)
+        assert torch.get_num_threads() == 2  # the collection's 1 thread does not leak out
+    finally:
+        torch.set_num_threads(before)
     for key in ("train_samples_per_s", "env_policy_samples_per_s", "env_random_samples_per_s"):
         assert out[key] > 0
     assert out["train_update_s"] > 0 and out["train_env_step_s"] > 0

@@ -96,6 +96,7 @@ def bench_train(
             te = perf_counter()
             env.step(actions)
             rnd_env_s += perf_counter() - te
+    torch.set_num_threads(update_threads)  # the caller's count again, as train_iteration does
 
     samples = iterations * per_iter
     return {

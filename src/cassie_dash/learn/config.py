@@ -138,8 +138,10 @@ class PPOConfig:
         check_ranges("PPOConfig", checks, open_low=(*positive, "max_grad_norm"))
         for name in ("actor_hidden_dims", "critic_hidden_dims"):
             dims = getattr(self, name)
-            if not all(1 <= d <= 4096 for d in dims):
-                raise ValueError(f"PPOConfig.{name}={tuple(dims)}: each layer in [1, 4096]")
+            if not dims or not all(1 <= d <= 4096 for d in dims):  # rsl_rl's MLP needs one
+                raise ValueError(
+                    f"PPOConfig.{name}={tuple(dims)}: each layer in [1, 4096], 1 layer or more"
+                )
         lo, hi = self.std_range
         if not 0.0 < lo <= hi:
             raise ValueError(f"PPOConfig.std_range=({lo}, {hi}): need 0 < min <= max")
