@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import replace
 
 import pytest
@@ -120,6 +121,31 @@ def test_bad_config_values() -> None:
             RunTaskConfig(**{name: bad})
     with pytest.raises(ValueError, match="unknown reward term"):
         RunTask(RunTaskConfig(num_envs=1, nthread=1, weights={"speed": TermWeight(1.0, 1.0)}))
+    # each refusal names the value and its allowed range; NaN is refused everywhere
+    with pytest.raises(ValueError, match=r"ratio_offset=5.0: allowed range \[0, 2\]"):
+        RunTaskConfig(ratio_offset=5.0)
+    with pytest.raises(ValueError, match=r"resample_prob=-0.1: allowed range \[0, 1\]"):
+        RunTaskConfig(resample_prob=-0.1)
+    for bad in (float("nan"), math.inf, 0.0):  # NaN / inf kappa: NaN swing indicators
+        with pytest.raises(ValueError, match=rf"kappa={bad}: allowed range \(0, inf\)"):
+            RunTaskConfig(kappa=bad)
+    with pytest.raises(ValueError, match=r"noise.gyro=nan: allowed range \[0.0, 10.0\]"):
+        RunTaskConfig(noise=NoiseConfig(gyro=float("nan")))  # would zero the actor's gyro
+
+
+def test_actions_of_the_wrong_shape_are_refused_before_anything_moves() -> None:
+    """One action per world: a (10,) or (1, 10) action is not broadcast to every world, and
+    a refused call leaves the worlds, the clock and the episode counters as they were (a later
+    valid step works)."""
+    env = RunTask(RunTaskConfig(num_envs=4, nthread=1))
+    time, phase = env.sim.read().time.clone(), env.phase.clone()
+    for shape in ((10,), (1, 10), (3, 10), (4, 9)):
+        with pytest.raises(ValueError, match=re.escape(f"actions of shape {shape}: want (4, 10)")):
+            env.step(torch.zeros(shape))
+    assert torch.equal(env.sim.read().time, time) and torch.equal(env.phase, phase)
+    assert not env.episode_length_buf.any() and env.action.shape == (4, 10)
+    _, rew, _, _ = env.step(torch.zeros(4, 10))
+    assert rew.shape == (4,)
 
 
 def test_command_sampling_bounds() -> None:
@@ -692,7 +718,7 @@ def test_curriculum_logs_why_promotion_waits() -> None:
     settled error of those that ran the whole episode; commands below the band do not count."""
     env = RunTask(RunTaskConfig(num_envs=6, nthread=1, curriculum=True, curriculum_start=2.0))
     ids = torch.arange(6)
-    env.speed_cmd[:] = torch.tensor([1.9, 1.9, 1.9, 1.9, 0.5, 0.5])  # band: (1.25, 2.0]
+    env.speed_cmd[:] = torch.tensor([1.9, 1.9, 1.9, 1.9, 0.5, 0.5])  # band: [1.25, 2.0]
     full = env.max_episode_length
     env.episode_length_buf[:] = torch.tensor([full, full, full - 10, 5, full, 5])
     env.ep_settled_steps[:] = 100.0
@@ -723,3 +749,18 @@ def test_an_episode_is_judged_on_its_own_command_when_resampled_on_its_last_step
     _, _, dones, extras = env.step(torch.zeros(4, 10))
     assert bool(dones.all())
     assert extras["log"]["/metrics/curriculum_top_fell"].numel() == 4
+
+
+def test_a_zero_width_band_judges_the_frontier_commands_at_the_top_speed() -> None:
+    """The top band is closed, [v_max - band, v_max]: with band 0 the frontier draws sit at
+    v_max itself, and good episodes there promote (an open band never judged one)."""
+    cfg = RunTaskConfig(num_envs=8, nthread=1, curriculum_band=0.0, frontier_prob=1.0,
+                        zero_speed_prob=0.0)  # fmt: skip
+    env = RunTask(cfg)
+    assert bool((env.speed_cmd == env.speed_max).all())  # every command at the frontier
+    ids, ran = torch.arange(8), torch.ones(8, dtype=torch.bool)
+    env.episode_length_buf[:] = env.max_episode_length
+    env.ep_settled_steps[:], env.ep_settled_err[:] = 100.0, 0.0  # perfect tracking
+    for _ in range(50):
+        env._log_episode_end(ids, ran, {})
+    assert env.speed_max == 1.75

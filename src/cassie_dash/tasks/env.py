@@ -112,6 +112,8 @@ class EnvConfig:
             "max_tilt_deg": (self.max_tilt_deg, 1.0, 90.0),
             "fall_penalty": (self.fall_penalty, 0.0, 1000.0),
         }
+        for k in ("orientation", "gyro", "motor_pos", "motor_vel"):  # NaN would zero a block
+            checks[f"noise.{k}"] = (getattr(self.noise, k), 0.0, 10.0)
         check_ranges(type(self).__name__, checks)
 
 
@@ -214,6 +216,9 @@ class CassieEnv:
         return self._obs
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        want = (self.num_envs, self.num_actions)
+        if tuple(actions.shape) != want:  # before any state moves
+            raise ValueError(f"actions of shape {tuple(actions.shape)}: want {want}")
         # 1. clip; targets = neutral + action
         a = torch.nan_to_num(actions.detach().to(self.device, torch.float32), nan=0.0)
         a = a.clamp(-self.cfg.action_clip, self.cfg.action_clip)

@@ -36,7 +36,7 @@ class PushConfig:
 
 
 class Pusher:
-    """Per-world push countdowns; `due()` kicks the worlds whose countdown ran out."""
+    """Per-world push countdowns; `step()` kicks the worlds whose countdown ran out."""
 
     def __init__(self, cfg: PushConfig, n: int, policy_dt: float, gen: torch.Generator):
         self.cfg, self.policy_dt, self.gen = cfg, policy_dt, gen

@@ -4,7 +4,7 @@ Actor observation = robot state (35) + [sin, cos of the phase, ratio, freq, spee
 Commands: speed ~ U[0, v_max], or with `frontier_prob` from the curriculum's top band, or
 exactly 0 with `zero_speed_prob` (v_max grows with a curriculum judged on the speed error after
 a 2 s settle), resampled at random times and, with `ramp_prob`, reached by a linear ramp
-(advanced in step 5 of `CassieEnv.step`, with the resampling); ratio and freq ~ U within
+(advanced in step 6 of `CassieEnv.step`, with the resampling); ratio and freq ~ U within
 (+-ratio_offset, +-freq_offset) of the hand-tuned schedule at that speed, clipped to valid
 values. With `stop_prob` a command is instead a stop command: a small backward speed on the
 dash's quick stepping clock, the conditions of the dash's hand-over to the standing policy.
@@ -274,7 +274,8 @@ class RunTask(CassieEnv):
         if not c.curriculum or self.fixed_commands is not None:
             return
         err = self.ep_settled_err[ids] / n_set.clamp(min=1.0)
-        top = (self.speed_cmd[ids] > self.speed_max - c.curriculum_band) & measured
+        # the closed band [v_max - band, v_max] (band 0: the frontier draws at v_max itself)
+        top = (self.speed_cmd[ids] >= self.speed_max - c.curriculum_band) & measured
         full = timed_out  # ran to the time limit: did not fall
         if bool(top.any()):
             # why promotion waits, over the episodes it judges (top band, settled): the fraction

@@ -6,6 +6,7 @@ before any world is built. The task itself is `cassie_dash.tasks.run.RunTask`.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from cassie_dash.gait.schedule import FREQ_RANGE, RATIO_RANGE
@@ -130,9 +131,9 @@ class RunTaskConfig(EnvConfig):
             "stop_prob",
             "curriculum_band",
         ):
-            v = getattr(self, name)
-            if not (0.0 <= v <= (1.0 if name.endswith("prob") else 2.0)):
-                raise ValueError(f"RunTaskConfig.{name}={v}: out of range")
+            v, hi = getattr(self, name), (1.0 if name.endswith("prob") else 2.0)
+            if not (0.0 <= v <= hi):
+                raise ValueError(f"RunTaskConfig.{name}={v}: allowed range [0, {hi:g}]")
         episode_s = self.episode_steps * self.substeps * self.model.timestep
         if not 0.0 <= self.curriculum_settle_s <= episode_s:
             raise ValueError(
@@ -164,5 +165,5 @@ class RunTaskConfig(EnvConfig):
             v = getattr(self, name)
             if not low <= v <= high:
                 raise ValueError(f"RunTaskConfig.{name}={v}: allowed range [{low:g}, {high:g}]")
-        if self.kappa <= 0:
-            raise ValueError(f"RunTaskConfig.kappa={self.kappa}: must be > 0")
+        if not 0.0 < self.kappa < math.inf:  # NaN or inf: NaN swing indicators
+            raise ValueError(f"RunTaskConfig.kappa={self.kappa}: allowed range (0, inf)")
