@@ -166,9 +166,21 @@ def test_collision_geoms_match_facts(model: mujoco.MjModel, facts: dict) -> None
         assert bits == (fg["contype"], fg["conaffinity"])
         np.testing.assert_allclose(model.geom_size[g, :2], fg["compiled_size"][:2], atol=1e-8)
         np.testing.assert_allclose(model.geom_pos[g], fg["compiled_pos"], atol=1e-8)
+        assert model.geom_condim[g] == fg["condim"], fg["body"]  # legs touch frictionless
+        np.testing.assert_allclose(model.geom_friction[g], fg["friction"])
+        np.testing.assert_allclose(model.geom_solref[g], fg["solref"])
+        np.testing.assert_allclose(model.geom_solimp[g], fg["solimp"])
+    floor = facts["collision"]["floor"]
+    assert model.geom(C.FLOOR_GEOM).condim[0] == floor["condim"] == 3
+    data = mujoco.MjData(model)  # foot-floor contacts take the floor's condim 3 (the max)
+    mujoco.mj_resetDataKeyframe(model, data, 0)
+    mujoco.mj_forward(model, data)
+    feet = {model.geom(n).id for n in C.FOOT_GEOMS}
+    dims = [int(c.dim) for c in data.contact if feet & {int(c.geom1), int(c.geom2)}]
+    assert len(dims) >= 2 and set(dims) == {3}
     for name in C.FOOT_GEOMS:
         g = model.geom(name)
-        assert g.condim[0] == 3 and g.friction[0] == 1.0
+        assert g.friction[0] == 1.0
         np.testing.assert_allclose(g.solref, C.SOLREF)
         assert g.size[0] == C.FOOT_RADIUS and 2 * g.size[1] == pytest.approx(C.FOOT_SEGMENT, 1e-6)
     for g in range(model.ngeom):  # every visual stand-in is collision-free

@@ -34,6 +34,8 @@ def test_bad_arguments() -> None:
         CpuSim(0)
     with pytest.raises(ValueError, match="nthread=0"):
         CpuSim(1, 0)
+    with pytest.raises(ValueError, match="substeps=0"):
+        CpuSim(1, 1).step(0)
 
 
 def test_step_matches_plain_mj_step_loop(sim: CpuSim) -> None:
@@ -117,6 +119,21 @@ def test_a_world_mujoco_raised_in_is_flagged() -> None:
     _start(sim)
     sim.batch = Raising(sim.batch)
     assert sim.step(4).diverged.tolist() == [False, False, True]
+
+
+def test_a_warning_flags_every_read_of_that_step() -> None:
+    """A MuJoCo warning that does not reset the world (NaN ctrl: MuJoCo zeroes it and steps on)
+    flags the step's world, and `read()` of the same state says so again (reads are
+    idempotent, as on Warp); the next clean step clears it."""
+    sim = CpuSim(3, 1)
+    _start(sim)
+    targets = torch.tensor(NEUTRAL).expand(3, -1).clone()
+    targets[1, 0] = float("nan")
+    sim.set_targets(targets)
+    assert sim.step(5).diverged.tolist() == [False, True, False]
+    assert sim.read().diverged.tolist() == [False, True, False]
+    sim.set_targets(torch.tensor(NEUTRAL).expand(3, -1))
+    assert not sim.step(5).diverged.any()
 
 
 def test_a_non_finite_state_is_flagged_on_read() -> None:

@@ -120,6 +120,18 @@ def test_nan_world_is_flagged_and_the_other_is_unaffected(pair) -> None:
     assert not st.diverged.any() and torch.isfinite(st.qpos).all()
 
 
+def test_contacts_are_one_pool_whose_overflow_flags_every_world() -> None:
+    """`nconmax` sizes a pool of nconmax * N contacts shared by the worlds: a world may use more
+    than nconmax, and an overflow of the pool flags every world, even one without contacts."""
+    q = torch.tensor(NOMINAL_QPOS).expand(N, -1).clone()
+    q[0, 2] += 2.0  # world 0 in the air, world 1 standing with its feet pressed in (4 contacts)
+    q[1, 2] -= 0.004
+    for nconmax, flagged in ((2, [False, False]), (1, [True, True])):
+        ws = WarpSim(N, 1, ModelConfig(), device="cpu", nconmax=nconmax)
+        ws.reset(torch.arange(N), q, torch.zeros(N, ws.model.nv), TARGETS.expand(N, -1))
+        assert ws.step(1).diverged.tolist() == flagged, nconmax
+
+
 def _knob(name: str, sim) -> dict[str, torch.Tensor]:
     """Nominal parameters, with knob `name` far from nominal in world 0 only."""
     m = sim.model

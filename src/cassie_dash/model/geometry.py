@@ -107,7 +107,6 @@ def _leg_colliders(side: str, s: float) -> tuple[Collider, ...]:
             FOOT_RADIUS,
             fromto=(*FOOT_TOE, *FOOT_HEEL),
             bits=bits,
-            condim=3,
         ),
     )
 

@@ -95,6 +95,8 @@ class CpuSim:
         self._ctrl[:] = targets.detach().cpu().double().numpy()
 
     def step(self, substeps: int) -> SimState:
+        if substeps < 1:
+            raise ValueError(f"substeps={substeps}: need at least 1")
         self._failed[:] = False
         due = self._time + (substeps - 0.5) * self.physics_dt  # the clock, less half a substep
         try:
@@ -102,6 +104,9 @@ class CpuSim:
         except mujoco.batch.SimulationError as err:  # the other worlds ran to completion
             self._failed[np.asarray(err.ids)] = True
         self._failed |= self._time < due  # MuJoCo reset the world on the way
+        warn = self._warnings()  # kept in _failed, so every read of this state says so
+        self._failed |= warn != self._warn_total
+        self._warn_total[:] = warn
         return self.read()
 
     def _warnings(self) -> np.ndarray:
@@ -114,15 +119,12 @@ class CpuSim:
             self._qvel[idx, 0:3] += dv.detach().cpu().double().numpy()
 
     def read(self) -> SimState:
-        warn = self._warnings()
-        rose = warn != self._warn_total
-        self._warn_total[:] = warn
         qpos = torch.from_numpy(self._qpos.astype(np.float32))
         qvel = torch.from_numpy(self._qvel.astype(np.float32))
         sd = torch.from_numpy(self._sensordata.astype(np.float32))
         finite = torch.isfinite(qpos).all(1) & torch.isfinite(qvel).all(1)
         finite &= torch.isfinite(sd).all(1)
-        diverged = torch.from_numpy(rose | self._failed) | ~finite
+        diverged = torch.from_numpy(self._failed.copy()) | ~finite
         return SimState(
             qpos=qpos,
             qvel=qvel,

@@ -24,9 +24,9 @@ Physics, compared with `CpuSim` (MuJoCo C, float64)
   state, and the acceleration-stage sensors (``*-foot-force``, accelerometer) and
   `motor_torque` describe the state before the last substep. One extra position+velocity pass
   per `step` (1/k of a substep) pays for that.
-- Contact and constraint buffers have fixed sizes (`nconmax` contacts and `njmax` constraint
-  rows per world; the model needs <= 4 and <= 30). An overflow truncates them, so it is
-  reported as divergence.
+- Buffers have fixed sizes: `njmax` constraint rows per world, and one pool of `nconmax *
+  num_worlds` contacts that all worlds share (a stand needs 4 contacts and ~30 rows). An
+  overflow truncates them, so it is divergence: of that world (rows) or of every world (pool).
 
 Divergence: MuJoCo Warp has no warning counters and does not reset a world whose state blows up
 (MuJoCo C does). A world is flagged `diverged` when its qpos, qvel or sensors are non-finite or
@@ -124,9 +124,9 @@ class WarpSim:
         njmax: int = 64,
         graph: bool | None = None,
     ):
-        """`nthread_unused` keeps `CpuSim`'s signature. `nconmax`/`njmax`: contacts and
-        constraint rows per world (overflow -> diverged). `graph`: capture and replay graphs
-        (default: on for CUDA, off on the CPU)."""
+        """`nthread_unused` keeps `CpuSim`'s signature. `nconmax`: contacts per world in the
+        shared pool; `njmax`: constraint rows per world (overflow -> diverged). `graph`: capture
+        and replay graphs (default: on for CUDA, off on the CPU)."""
         if _IMPORT_ERROR is not None:
             raise ImportError(
                 "WarpSim needs MuJoCo Warp: pip install -e '.[gpu]' (mujoco-warp==4.0.0)"
