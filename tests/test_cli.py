@@ -488,3 +488,10 @@ def test_ctrl_c_ends_a_command_with_130(monkeypatch, capsys) -> None:
 
     monkeypatch.setitem(COMMANDS, "hang", interrupted)
     assert main(["hang"]) == 130 and "interrupted" in capsys.readouterr().err
+
+
+def test_an_unknown_command_is_named_without_its_flags(capsys) -> None:
+    """`cassie-dash evall --speeds 1`: the unknown command is 'evall', not 'evall --speeds'."""
+    assert main(["evall", "--speeds", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown command 'evall'" in err and "--speeds" not in err

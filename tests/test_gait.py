@@ -192,3 +192,33 @@ def test_a_speed_past_a_fitted_schedule_is_named(tmp_path, capsys) -> None:
     argv = ["dash", "--schedule", str(tmp_path / "fit.json"), "--study-speed", "4", "5"]
     assert main([*argv, "--trials", "10000"]) == 2  # refused after the schedule's check
     assert "warning: speed 5 m/s is past the optimized schedule's top" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("fields", "msg"),
+    [
+        ({"ratio_coef": [float("nan")], "freq_coef": [1.0], "speed_range": [0, 5]}, "ratio_coef"),
+        ({"ratio_coef": [0.4], "freq_coef": [1.0], "speed_range": [0, float("inf")]}, "inf"),
+        ({"ratio_coef": 0.4, "freq_coef": [1.0], "speed_range": [0, 5]}, "ratio_coef=0.4"),
+        ({"ratio_coef": [None], "freq_coef": [1.0], "speed_range": [0, 5]}, "ratio_coef"),
+        ({"ratio_coef": [0.4], "freq_coef": [1.0], "speed_range": [0]}, r"speed_range=\[0\]"),
+        ({"ratio_coef": [0.4], "freq_coef": [1.0], "speed_range": [0, 5, 9]}, "speed_range"),
+        ({"speeds": [0, float("nan"), 2], "ratio": [0.4] * 3, "freq": [1.0] * 3}, "speeds"),
+        ({"speeds": [0, 1, 2], "ratio": [0.4, float("nan"), 0.5], "freq": [1.0] * 3}, "ratio"),
+        ({"speeds": 1, "ratio": [0.4], "freq": [1.0]}, "speeds=1"),
+        ({"speeds": [1, 2], "ratio": [0.3, 0.4], "freq": [1, 1], "rate": 1}, r"unknown \['rate'\]"),
+    ],
+)
+def test_a_malformed_schedule_file_is_refused_by_name(tmp_path, capsys, fields, msg) -> None:
+    """A NaN or infinite value, or a field of the wrong shape, is a ValueError naming the file
+    and the field (not a NaN gait, nor a TypeError / IndexError traceback from the CLI)."""
+    from cassie_dash.cli import main
+
+    f = tmp_path / "bad.json"
+    f.write_text(json.dumps(fields))
+    with pytest.raises(ValueError, match=msg) as e:
+        resolve(str(f))
+    assert str(f) in str(e.value)
+    argv = ["dash", "--schedule", str(f), "--study-speed", "4", "5", "--trials", "10000"]
+    assert main(argv) == 2
+    assert f"error: schedule file {f}" in capsys.readouterr().err

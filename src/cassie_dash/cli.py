@@ -153,7 +153,7 @@ def _dispatch(argv: list[str]) -> int:
     asked = not rest or rest[0] in ("-h", "--help")  # `cassie-dash train`: its subcommands
     stream = sys.stdout if asked else sys.stderr
     if not asked:
-        print(f"error: unknown command {' '.join(argv[:2])!r}", file=stream)
+        print(f"error: unknown command {' '.join(argv[: 2 if group else 1])!r}", file=stream)
     head = f"{argv[0]} <{'|'.join(n.split()[1] for n in group)}>" if group else "<command>"
     print(f"usage: cassie-dash {head} [flags]   (cassie-dash <command> --help)\n", file=stream)
     names = group or sorted(COMMANDS)

@@ -11,6 +11,7 @@ ratio that jumps between the last two speeds, which the table keeps (docs/RESULT
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -68,10 +69,11 @@ class Polynomial:
 
     def __post_init__(self) -> None:
         lo, hi = self.speed_range
-        if not (0.0 <= lo < hi):
-            raise ValueError(f"speed_range={self.speed_range}: need 0 <= lo < hi")
+        if not (0.0 <= lo < hi < math.inf):
+            raise ValueError(f"speed_range={self.speed_range}: need 0 <= lo < hi, finite")
         if not self.ratio_coef or not self.freq_coef:
             raise ValueError("ratio_coef and freq_coef must be non-empty")
+        _check_finite("Polynomial", ratio_coef=self.ratio_coef, freq_coef=self.freq_coef)
 
     def __call__(self, speed: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         v = speed.clamp(*self.speed_range).to(torch.float64)
@@ -97,12 +99,17 @@ class Polynomial:
         extra = set(raw) - need - {"name", "policy"}
         if extra:
             raise ValueError(f"schedule file {path}: unknown fields {sorted(extra)}")
-        return cls(
-            ratio_coef=tuple(float(c) for c in raw["ratio_coef"]),
-            freq_coef=tuple(float(c) for c in raw["freq_coef"]),
-            speed_range=(float(raw["speed_range"][0]), float(raw["speed_range"][1])),
-            name=str(raw.get("name", "optimized")),
-        )
+        lo, hi = _numbers(path, raw, "speed_range", length=2)
+        ratio_coef, freq_coef = _numbers(path, raw, "ratio_coef"), _numbers(path, raw, "freq_coef")
+        try:
+            return cls(
+                ratio_coef=ratio_coef,
+                freq_coef=freq_coef,
+                speed_range=(lo, hi),
+                name=str(raw.get("name", "optimized")),
+            )
+        except ValueError as e:
+            raise ValueError(f"schedule file {path}: {e}") from None
 
 
 @dataclass(frozen=True)
@@ -124,6 +131,7 @@ class Interpolated:
                 f"Interpolated: need >= 2 knots and equal lengths, got speeds {n}, "
                 f"ratio {len(self.ratio)}, freq {len(self.freq)}"
             )
+        _check_finite("Interpolated", speeds=self.speeds, ratio=self.ratio, freq=self.freq)
         if any(b <= a for a, b in zip(self.speeds[:-1], self.speeds[1:], strict=True)):
             raise ValueError(f"Interpolated.speeds={self.speeds}: must be strictly ascending")
 
@@ -152,15 +160,43 @@ def load(path: str | Path) -> Polynomial | Interpolated:
     raw = read_json(path, "schedule file")
     if isinstance(raw, dict) and "speeds" in raw:
         need = {"speeds", "ratio", "freq"}
-        if not need <= set(raw) or set(raw) - need - {"name", "policy"}:
-            raise ValueError(f"schedule file {path}: needs exactly {sorted(need)} (+ name, policy)")
-        return Interpolated(
-            speeds=tuple(float(v) for v in raw["speeds"]),
-            ratio=tuple(float(v) for v in raw["ratio"]),
-            freq=tuple(float(v) for v in raw["freq"]),
-            name=str(raw.get("name", "table")),
-        )
+        missing, extra = need - set(raw), set(raw) - need - {"name", "policy"}
+        if missing or extra:
+            raise ValueError(
+                f"schedule file {path}: needs exactly {sorted(need)} (+ name, policy); "
+                f"missing {sorted(missing)}, unknown {sorted(extra)}"
+            )
+        speeds, ratio, freq = (_numbers(path, raw, k) for k in ("speeds", "ratio", "freq"))
+        try:
+            return Interpolated(
+                speeds=speeds,
+                ratio=ratio,
+                freq=freq,
+                name=str(raw.get("name", "table")),
+            )
+        except ValueError as e:
+            raise ValueError(f"schedule file {path}: {e}") from None
     return Polynomial.load(path)
+
+
+def _numbers(path: str | Path, raw: dict, key: str, length: int | None = None) -> tuple[float, ...]:
+    """`raw[key]` as floats: a JSON list of numbers (of `length` items if given), else a
+    ValueError naming the file, the field and its value."""
+    v = raw[key]
+    ok = isinstance(v, list) and all(
+        isinstance(x, int | float) and not isinstance(x, bool) for x in v
+    )
+    if not ok or (length is not None and len(v) != length):
+        want = "a list of numbers" if length is None else f"a list of {length} numbers"
+        raise ValueError(f"schedule file {path}: {key}={v!r}: needs {want}")
+    return tuple(float(x) for x in v)
+
+
+def _check_finite(owner: str, **fields: tuple[float, ...]) -> None:
+    """ValueError for a field with a NaN or infinite entry (it would make a NaN gait)."""
+    for key, values in fields.items():
+        if not all(math.isfinite(x) for x in values):
+            raise ValueError(f"{owner}.{key}={values}: every entry must be a finite number")
 
 
 def _save(schedule: Any, path: str | Path, policy: dict | None) -> None:
