@@ -2,9 +2,9 @@
 
     cassie-dash bench sim|env|train|warp [--quick] [--json]
     cassie-dash train run|stand [--envs N] [--samples S] [--out DIR] [--resume PATH] ...
-    cassie-dash eval run|stand [...]
+    cassie-dash eval run|stand|factors [...]
     cassie-dash ship run|stand [--checkpoint C] [--out DIR]
-    cassie-dash search | mechanics | dash | phases | poses [...]
+    cassie-dash search | mechanics | dash | phases | poses | curves [...]
 
 Flags are parsed by tyro from each command's dataclass; nested config fields are overridden by
 name, e.g. `--task.speed-range 0 3` or `--ppo.learning-rate 1e-4`.
