@@ -352,6 +352,9 @@ def test_export_policy_folder(tmp_path: Path) -> None:
     assert (out / "policy.pt").stat().st_size < 2 * 1024 * 1024
     assert (out / "policy.onnx").is_file()
     assert sorted(p.name for p in out.iterdir()) == ["meta.json", "policy.onnx", "policy.pt"]
+    export_policy(ckpt, out, LAYOUT, onnx=False)  # a re-export without ONNX drops the old one
+    assert sorted(p.name for p in out.iterdir()) == ["meta.json", "policy.pt"]
+    out = export_policy(ckpt, out, LAYOUT, {"note": "toy"})
     meta = json.loads((out / "meta.json").read_text())
     assert meta["obs_layout"] == [{"name": "err", "dim": 2}, {"name": "vel", "dim": 2}]
     assert meta["action_dim"] == 2 and meta["samples"] == runner.samples and meta["note"] == "toy"

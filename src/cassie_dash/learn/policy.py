@@ -389,4 +389,6 @@ def export_policy(
         from cassie_dash.learn.export import export_onnx
 
         export_onnx(policy, out / "policy.onnx")
+    else:  # an earlier export's ONNX would disagree with the new policy.pt
+        (out / "policy.onnx").unlink(missing_ok=True)
     return out
