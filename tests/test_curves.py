@@ -54,11 +54,12 @@ def test_binned_means_match_a_plain_loop() -> None:
 def test_table_means_rows_near_each_mark(tmp_path: Path) -> None:
     curve = load_curve(a_run(tmp_path / "runA"))
     assert curve.name == "runA" and math.isnan(curve.cols["speed_max"][0])
-    rows = curve_table([curve], ["fall_rate", "speed_max"], [1.0, 0.5], width=0.25)
+    rows = curve_table([curve], ["fall_rate", "speed_max"], [1.0, 0.5, 0.2], width=0.25)
     # samples 0.9M..1.1M: iterations 9, 10, 11; speed_max is empty at 9
     assert rows[0]["fall_rate"] == pytest.approx(0.10)
     assert rows[0]["speed_max"] == pytest.approx(1.5)
     assert math.isnan(rows[1]["speed_max"])  # logged only from iteration 10
+    assert rows[2]["fall_rate"] == pytest.approx(0.02)  # 1, 2, 3: width / 2 either side of 0.2M
 
 
 def test_curves_command_draws_and_reports(tmp_path: Path, capsys) -> None:

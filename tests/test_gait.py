@@ -102,7 +102,7 @@ def test_bad_schedule_files(tmp_path) -> None:
     f.write_text(json.dumps({"ratio_coef": [1], "freq_coef": [1], "speed_range": [3, 1]}))
     with pytest.raises(ValueError, match="speed_range"):
         Polynomial.load(f)
-    with pytest.raises(ValueError, match="schedule"):
+    with pytest.raises(ValueError, match="not 'hand', 'optimized', 'table' or an existing JSON"):
         resolve(str(tmp_path / "missing.json"))
 
 

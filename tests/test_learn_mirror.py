@@ -93,6 +93,15 @@ def test_hook_reuses_ppo_mean_and_matches_function() -> None:
     direct = mirror_loss(actor, obs, masks, state, mirror_obs, mirror_actions)
     torch.testing.assert_close(via_hook, direct)
     assert via_hook.requires_grad
+    # the mean is the PPO forward's, not recomputed from the batch: after a PPO forward on
+    # other observations the hook pairs that mean with the batch's mirrored actions
+    other = TensorDict({"policy": 2.0 * obs["policy"]}, batch_size=obs.batch_size)
+    actor(other, masks=masks, hidden_state=state, stochastic_output=True)
+    ppo_mean = actor.output_mean.detach().clone()
+    flipped = TensorDict({"policy": obs["policy"] * OBS_SIGN}, batch_size=obs.batch_size)
+    want = (ppo_mean - actor(flipped, masks=masks, hidden_state=state) * ACT_SIGN).square().mean()
+    torch.testing.assert_close(hook.compute_loss(actor, Batch, 0), want)
+    assert not torch.allclose(want, direct)
 
 
 class EquivariantStub:

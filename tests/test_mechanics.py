@@ -125,7 +125,7 @@ def test_saturation_fraction_and_top_motor() -> None:
     np.testing.assert_allclose(sat[:, 0], 0.5)
     np.testing.assert_allclose(sat[:, 3], 0.0)
     np.testing.assert_allclose(sat[:, 5], 1.0)
-    per = {k: np.array([1.0, np.nan]) for k in (*METRICS, "mean_speed")}
+    per = {k: np.array([1.0, 5.0]) for k in (*METRICS, "mean_speed")}  # the fallen: 5
     per |= {"n_strides": np.array([4, 0]), "fell": np.array([False, True]), "saturation": sat}
     agg = aggregate(np.array([3.0, 3.0]), per, np.array([3.0]))
     assert agg["top_saturating"][0] == MOTOR_NAMES[5] == "right-hip-roll"
