@@ -240,6 +240,10 @@ def test_pinned_commands_must_be_one_finite_value_per_world() -> None:
         env.set_commands(torch.ones(1), ok, ok)
     with pytest.raises(ValueError, match="freq .*finite: False"):
         env.set_commands(ok, ok * 0.5, torch.tensor([1.0, float("nan"), 1.0, 1.0]))
+    with pytest.raises(ValueError, match=r"ratio=\[1.0\]: allowed range \(0, 1\)"):
+        env.set_commands(ok, torch.tensor([0.5, 0.5, 1.0, 0.5]), ok)  # the clock's domain
+    with pytest.raises(ValueError, match=r"freq=\[0.0\]: allowed range \(0, 10\]"):
+        env.set_commands(ok, ok * 0.5, torch.tensor([1.0, 0.0, 1.0, 1.0]))
     assert env.fixed_commands is None  # nothing pinned by a refused call
 
 

@@ -107,6 +107,10 @@ class RunTask(CassieEnv):
                     f"set_commands: {name} has shape {tuple(v.shape)} (finite: "
                     f"{bool(torch.isfinite(v).all())}); want ({self.num_envs},), finite"
                 )
+        bad_ratio, bad_freq = ratio[(ratio <= 0) | (ratio >= 1)], freq[(freq <= 0) | (freq > 10)]
+        for name, bad, want in (("ratio", bad_ratio, "(0, 1)"), ("freq", bad_freq, "(0, 10] Hz")):
+            if bad.numel():  # outside the clock's domain
+                raise ValueError(f"set_commands: {name}={bad.tolist()}: allowed range {want}")
         self.fixed_commands = (speed.clone(), ratio.clone(), freq.clone())
         self.speed_cmd[:], self.ratio[:], self.freq[:] = self.fixed_commands
         self._update_swing()
