@@ -1,7 +1,8 @@
 """The running task's configuration: commands, curriculum, clock and reward weights.
 
 Every field is validated on construction, so a bad value fails with its name and allowed range
-before any world is built. The task itself is `cassie_dash.tasks.run.RunTask`.
+before any world is built; the reward weights' term names, which the task defines, are checked
+when the task builds its reward manager. The task itself is `cassie_dash.tasks.run.RunTask`.
 """
 
 from __future__ import annotations
