@@ -768,3 +768,18 @@ def test_a_zero_width_band_judges_the_frontier_commands_at_the_top_speed() -> No
     for _ in range(50):
         env._log_episode_end(ids, ran, {})
     assert env.speed_max == 1.75
+
+
+def test_an_episode_started_late_logs_its_speed_error_over_the_steps_it_ran() -> None:
+    # a randomized episode start (the trainer's --random-episode-starts) shortens the first
+    # episode; its mean speed error is over the 3 steps run, not the randomized length
+    env = RunTask(RunTaskConfig(num_envs=2, nthread=1, init_speed_prob=0.0, curriculum=False))
+    env.reset()
+    env.set_commands(torch.full((2,), 3.0), torch.full((2,), 0.5), torch.full((2,), 1.5))
+    env.episode_length_buf[:] = env.max_episode_length - 3
+    for _ in range(3):
+        _, _, dones, extras = env.step(torch.zeros(2, 10))
+    assert bool(dones.all()) and bool(extras["time_outs"].all())
+    err = extras["log"]["/metrics/episode_speed_error"]
+    # standing still at a 3 m/s command: every step misses by about 3 m/s
+    assert err.shape == (2,) and bool(((err > 2.5) & (err < 3.5)).all()), err

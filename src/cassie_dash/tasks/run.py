@@ -92,6 +92,7 @@ class RunTask(CassieEnv):
         self.swing = torch.zeros(n, 2, device=dev)
         self.ep_speed_err = torch.zeros(n, device=dev)
         self.ep_speed = torch.zeros(n, device=dev)
+        self.ep_steps = torch.zeros(n, device=dev)  # steps run (a random episode start is not)
         self.cmd_age = torch.zeros(n, dtype=torch.long, device=dev)  # steps since the command
         # the current command's error summed over its settled steps: what promotion judges
         self.ep_settled_err = torch.zeros(n, device=dev)
@@ -185,7 +186,7 @@ class RunTask(CassieEnv):
         self._sample(ids)
         self.phase[ids] = self._rand(int(ids.numel()))
         self.ep_speed_err[ids] = 0.0
-        self.ep_speed[ids] = 0.0
+        self.ep_speed[ids], self.ep_steps[ids] = 0.0, 0.0
         self._update_swing()
 
     def _update_swing(self) -> None:
@@ -239,6 +240,7 @@ class RunTask(CassieEnv):
         err = (st.base_vel_h[:, 0] - self.speed_cmd).abs()
         self.ep_speed_err += err
         self.ep_speed += st.base_vel_h[:, 0]
+        self.ep_steps += 1
         self.cmd_age += 1
         held = (self.cmd_age - self.ramp_steps) * self.policy_dt  # since a ramp arrived
         settled = (held >= self.cfg.curriculum_settle_s).float()
@@ -265,7 +267,7 @@ class RunTask(CassieEnv):
 
     def _log_episode_end(self, ids: torch.Tensor, timed_out: torch.Tensor, log: dict) -> None:
         # one value per episode (vectors): the trainer's means weigh every episode the same
-        steps = self.episode_length_buf[ids].clamp(min=1).float()
+        steps = self.ep_steps[ids].clamp(min=1.0)
         err = self.ep_speed_err[ids] / steps
         log["/metrics/episode_speed_error"] = err
         n_set = self.ep_settled_steps[ids]
