@@ -97,6 +97,8 @@ def test_a_run_folder_with_an_equals_sign_is_a_path(tmp_path: Path, capsys) -> N
         (["--x", "minutes"], "minutes"),
         (["--bin", "-1"], "--bin -1"),
         (["--x-max", "0"], "--x-max 0"),
+        (["--x-max", "inf"], "--x-max inf: must be a finite number > 0"),
+        (["--bin", "inf"], "--bin inf: must be a finite number > 0"),
     ],
 )
 def test_curves_command_names_bad_input(tmp_path: Path, capsys, extra, message) -> None:

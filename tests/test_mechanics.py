@@ -202,6 +202,15 @@ def test_mechanics_bad_schedule_exits_2(tmp_path, capsys, monkeypatch) -> None:
         with pytest.raises(SystemExit) as exc:
             mechanics_main(flags, policy=FakePolicy())
         assert exc.value.code == 2 and message in capsys.readouterr().err
+    for body, message in (  # a top5.csv whose gait columns are not numbers: named, not a traceback
+        ("speed,ratio,freq\nx,0.5,1.5\n", "column 'speed' must be numbers, got 'x'"),
+        ("speed,ratio,freq\n2,0.5,fast\n", "column 'freq' must be numbers, got 'fast'"),
+        ("speed,ratio,freq\n2,0.5\n", "column 'freq' must be numbers, got None"),
+    ):
+        (tmp_path / "top5.csv").write_text(body)
+        argv = ["--quick", "--top5", str(tmp_path / "top5.csv"), "--out", str(tmp_path / "m")]
+        assert mechanics_main(argv, policy=FakePolicy()) == 2
+        assert message in capsys.readouterr().err
     (tmp_path / "f").write_text("x")
     assert mechanics_main(["--quick", "--out", str(tmp_path / "f")], policy=FakePolicy()) == 2
     assert "exists and is not a folder" in capsys.readouterr().err

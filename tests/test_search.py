@@ -299,6 +299,37 @@ def test_a_chunk_ramps_over_its_ramp_fraction_and_is_measured_after_its_settle(
     assert spy == {"settle": [8, 12], "window": 6, "steps": 18}
 
 
+def test_a_fall_after_a_worlds_window_is_not_its_fall() -> None:
+    """A chunk runs to its longest settle + window; a world measured earlier that falls in the
+    steps past its own window did not fall in its measurement: its result is the same whatever
+    it is batched with."""
+    from cassie_dash.analysis import search as S
+
+    class KickLate:  # kicks world 0 over from step 14 on, just past its window [8, 14)
+        def __init__(self) -> None:
+            self.k = 0
+
+        def reset(self, mask=None) -> None:
+            self.k = 0
+
+        def act(self, obs: torch.Tensor) -> torch.Tensor:
+            a = torch.zeros(obs.shape[0], 10)
+            a[0] = 1.0 if self.k >= 14 else 0.0
+            self.k += 1
+            return a
+
+    cfg = SearchConfig(window=6, threads=1, physics_dt=0.0025)
+    sp, ra, fr = np.array([2.0, 4.0]), np.array([0.5, 0.6]), np.array([1.5, 1.6])
+    alone = S.chunk_costs(KickLate(), sp[:1], ra[:1], fr[:1], np.array([8]), cfg)
+    both = S.chunk_costs(KickLate(), sp, ra, fr, np.array([8, 20]), cfg)
+    assert not alone["fell"][0] and not both["fell"][0]
+    for k in ("mean_speed", "speed_error", "torque", "motor_speed"):
+        np.testing.assert_allclose(both[k][0], alone[k][0], rtol=1e-6)
+    # the kick does fell it within the chunk's 26 steps: measured late, it has fallen
+    late = S.chunk_costs(KickLate(), sp[:1], ra[:1], fr[:1], np.array([20]), cfg)
+    assert late["fell"][0]
+
+
 def test_search_on_ray_matches_the_local_search(tmp_path, monkeypatch) -> None:
     """--ray-address runs the same chunks as Ray tasks (one per chunk, `--threads` CPUs each)."""
     argv = ["--quick", "--threads", "1"]

@@ -45,7 +45,8 @@ def write_table(path: str | Path, cols: Mapping[str, Sequence], rows: Sequence[i
 
 
 def read_table(path: str | Path, need: Sequence[str]) -> dict[str, np.ndarray]:
-    """Read a CSV into float columns (where numeric); ValueError if a needed column is missing."""
+    """Read a CSV into float columns (where numeric); ValueError if a needed column is missing
+    or not numeric."""
     with open(path, newline="") as fh:
         rows = list(csv.DictReader(fh))
     have = list(rows[0]) if rows else []
@@ -57,9 +58,22 @@ def read_table(path: str | Path, need: Sequence[str]) -> dict[str, np.ndarray]:
         vals = [r[c] for r in rows]
         try:
             out[c] = np.asarray([float(x) for x in vals])
-        except ValueError:
+        except (ValueError, TypeError):  # TypeError: a short row's cell is None
+            if c in need:
+                bad = next(x for x in vals if not _is_number(x))
+                raise ValueError(
+                    f"table {path}: column {c!r} must be numbers, got {bad!r}"
+                ) from None
             out[c] = np.asarray(vals)
     return out
+
+
+def _is_number(x: Any) -> bool:
+    try:
+        float(x)
+    except (ValueError, TypeError):
+        return False
+    return True
 
 
 def save_figure(fig: Figure, path: str | Path, dpi: int = 120) -> None:

@@ -21,7 +21,8 @@ c~_k = c_k / mean(c_k). A survivor whose cot is undefined gets the worst normali
 survivors (`scoring.normalize_costs`): it cannot win on cot, and its other costs still rank it.
 Then
 ``score = 1 / (1 + sum_k c~_k)``: in (0, 1], strictly decreasing in every cost, 1 only for a
-costless run. A fall (at any step of the rollout) scores 0, below every surviving combination.
+costless run. A fall (at any step up to the end of the combination's window) scores 0, below
+every surviving combination.
 
 Top 5 per speed: the 5 best-scoring combinations that did not fall (fewer if fewer survived).
 Schedule: ratio(v) and freq(v) are least-squares polynomials (degree 3, lowered to the number of
@@ -193,7 +194,9 @@ def window_costs(tr, start: torch.Tensor, window: int, target: torch.Tensor) -> 
     """Raw costs (N,) over steps [start, start + window) of each world, alive steps only; cot
     is NaN where the window covers under `COT_MIN_DISTANCE` forward (as in the evaluation's
     `rollout.cost_of_transport`): work in place or backward has no cost of transport, and a
-    few cm of drift would make it any number."""
+    few cm of drift would make it any number. `fell`: fallen by the end of the world's own
+    window (a chunk runs to its longest settle + window: a fall in the steps past a world's
+    window would make its result depend on the worlds it was batched with)."""
     t = torch.arange(tr.steps)[:, None]
     m = ((t >= start) & (t < start + window) & tr.alive).float()  # (T, N)
     cnt = m.sum(0).clamp(min=1.0)
@@ -202,6 +205,7 @@ def window_costs(tr, start: torch.Tensor, window: int, target: torch.Tensor) -> 
     end = (start + window - 1).clamp(max=tr.steps - 1)
     x = tr.base_pos[..., 0]
     cols = torch.arange(x.shape[1])
+    fell = ~tr.alive[end, cols]
     dist = x[end, cols] - x[(start - 1).clamp(min=0), cols]
     cot = (power * m).sum(0) * tr.dt / (TOTAL_MASS * 9.81 * dist.clamp(min=COT_MIN_DISTANCE))
     lim = torch.as_tensor(JOINT_TORQUE_LIMIT, dtype=tr.torque.dtype)
@@ -213,7 +217,7 @@ def window_costs(tr, start: torch.Tensor, window: int, target: torch.Tensor) -> 
         "torque": ((tr.torque.abs() / lim).mean(-1) * m).sum(0) / cnt,
         "motor_speed": ((tr.motor_vel.abs() / w0).mean(-1) * m).sum(0) / cnt,
     }
-    return {k: v.double().numpy() for k, v in out.items()} | {"fell": tr.fell.numpy()}
+    return {k: v.double().numpy() for k, v in out.items()} | {"fell": fell.numpy()}
 
 
 def chunk_costs(

@@ -8,6 +8,7 @@ Bad input prints `error: ...` and exits 2.
 
 from __future__ import annotations
 
+import math
 import sys
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -273,8 +274,8 @@ def curves_main(argv: list[str], prog: str = "cassie-dash curves") -> int:
         if not args.runs:
             raise ValueError("no runs given: pass run folders or metrics.csv files")
         for flag, v in (("--bin", args.bin), ("--x-max", args.x_max)):
-            if v is not None and not v > 0:
-                raise ValueError(f"{flag} {v}: must be > 0")
+            if v is not None and not 0 < v < math.inf:  # also NaN
+                raise ValueError(f"{flag} {v}: must be a finite number > 0")
         check_out(args.out, "file")
         curves = [load_curve(path, name) for name, path in map(run_spec, args.runs)]
         curves_figure(args.out, curves, args.cols, args.x, args.bin, args.x_max)
