@@ -141,6 +141,33 @@ def test_stillness_is_judged_over_a_window(window: float, expect: list[bool]) ->
     assert REASONS[int(out.reason[1])] == "moving"
 
 
+class BobEnv(FakeEnv):
+    """FakeEnv whose standing worlds bob up and down at 0.3 m/s, feet planted, no horizontal
+    motion (a pelvis settling on its legs)."""
+
+    def step(self, action: torch.Tensor):
+        out = super().step(action)
+        stand = action[:, 0] <= 0.5
+        self._state.base_vel_h[:, 2] = torch.where(stand, 0.3, 0.0)
+        return out
+
+
+def test_the_one_sample_stillness_test_is_horizontal() -> None:
+    """`still_window_s=0` judges the pelvis's horizontal speed at the last step, as the
+    windowed test judges its horizontal displacement: vertical motion is not moving."""
+    cfg = replace(CFG, still_window_s=0.0)
+    ctrl = DashController(
+        BobEnv(1),
+        FakePolicy(1.0),
+        FakePolicy(0.0),
+        PHASES,
+        cfg,
+        place_start=lambda e, x: e.place(x),
+    )
+    out = ctrl.run()
+    assert out.success.tolist() == [True], REASONS[int(out.reason[0])]
+
+
 def test_lstm_reset_only_for_switching_worlds() -> None:
     _, _, run, stand = run_fake(["immediate", "apex-neg", "immediate"])
     assert run.resets[0] is None and stand.resets[0] is None  # start: fresh state everywhere

@@ -225,6 +225,22 @@ def test_bad_input_exits_2(policies, tmp_path, capsys) -> None:
         assert message in capsys.readouterr().err, flags
 
 
+def test_a_flag_a_study_drops_is_refused_at_its_default_value_too(policies, tmp_path, capsys):
+    """`--speed 4` and `--stop apex` are the defaults, but given they are still given: a study
+    (or --best-speed) that drops them says so, as it does for any other value."""
+    argv = ["dash", "--run-policy", policies["run"], "--stand-policy", policies["stand"]]
+    argv += [*SHORT, "--trials", "1", "--out", str(tmp_path / "o")]
+    for flags, message in (
+        (["--study-speed", "3", "5", "--speed", "4"], "--speed 4 with --study-speed"),
+        (["--study-speed", "3", "--speed=4.0"], "--speed 4 with --study-speed"),
+        (["--study-stop", "--stop", "apex"], "--stop apex with --study-stop"),
+        (["--best-speed", "--speed", "4"], "--best-speed with --speed 4.0: choose one"),
+    ):
+        assert main([*argv, *flags]) == 2, flags
+        assert message in capsys.readouterr().err, flags
+    assert not (tmp_path / "o").exists()  # refused before any simulation
+
+
 def test_pose_library_roundtrip(tmp_path) -> None:
     cfg = PoseConfig(commands=(0.0, -0.2), repeats=1, steps=12, settle_steps=2, every=5, nthread=1)
     lib = collect_poses(ZeroPolicy(), cfg)

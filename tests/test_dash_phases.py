@@ -184,3 +184,29 @@ def test_crossings_need_loaded_feet_and_the_clock_fallback_uses_the_swing_window
     est = estimate_phases(ph, grf, z, valid, ratio=0.3)
     assert est.swing_source == "clock"
     assert np.allclose(est.apex_phase, 0.85, atol=0.01)
+
+
+@pytest.mark.parametrize(
+    ("fields", "match"),
+    [
+        ({"apex_phase": 0.8}, "apex_phase"),  # a number, not a pair
+        ({"apex_phase": [0.8]}, "apex_phase"),  # one foot
+        ({"start_phase": None}, "start_phase"),
+        ({"n_swings": 5}, "n_swings"),
+        ({"stop_freq": 2.5, "stop_ratio": 1.5}, r"stop_ratio=1.5: allowed range \[0.05, 0.95\]"),
+    ],
+)
+def test_a_malformed_phases_file_is_an_error_naming_it(tmp_path, fields, match) -> None:
+    """A field of the wrong type or out of range is a ValueError naming the file and the
+    field (the CLI's error line), not a TypeError / IndexError traceback, and a stop ratio the
+    clock cannot run is refused on load, not at the dash's stop after the whole race."""
+    import json
+
+    raw = {"format": "cassie_dash.phases/1", "start_phase": 0.1, "apex_phase": [0.8, 0.8]}
+    path = tmp_path / "phases.json"
+    path.write_text(json.dumps(raw | fields))
+    with pytest.raises(ValueError, match=match) as err:
+        GaitPhases.load(path)
+    assert str(path) in str(err.value)
+    with pytest.raises(ValueError, match=r"stop_ratio=0.0: allowed range \[0.05, 0.95\]"):
+        GaitPhases(start_phase=0.1, apex_phase=(0.8, 0.8), stop_freq=2.5, stop_ratio=0.0)

@@ -17,7 +17,7 @@ import numpy as np
 import tyro
 
 from cassie_dash.cli import _table, command, emit_json
-from cassie_dash.commands.common import check_threads, guarded, parse
+from cassie_dash.commands.common import check_threads, flag_given, guarded, parse
 from cassie_dash.dash.controller import EVENTS, STOP_STRATEGIES, DashConfig
 from cassie_dash.io import check_out
 
@@ -97,10 +97,10 @@ def best_speed(policy: str, max_error: float = 0.2) -> float:
 
 @command("dash", "the 100 m dash; --study-stop / --study-speed compare stops and speeds")
 def dash_cmd(argv: list[str], prog: str) -> int:
-    return guarded(lambda: _dash(parse(DashArgs, argv, prog)))
+    return guarded(lambda: _dash(parse(DashArgs, argv, prog), argv))
 
 
-def _dash(args: DashArgs) -> int:
+def _dash(args: DashArgs, argv: list[str] = ()) -> int:
     from cassie_dash.dash import trials as T
     from cassie_dash.dash.trials import MAX_WORLDS
     from cassie_dash.gait.schedule import past_its_range, resolve
@@ -115,7 +115,7 @@ def _dash(args: DashArgs) -> int:
     if args.study_speed and args.best_speed:
         raise ValueError("--best-speed with --study-speed: the study sets its speeds; choose one")
     if args.best_speed:
-        if cfg.speed != DashConfig().speed:
+        if _given(argv, "--speed", cfg.speed != DashConfig().speed):
             raise ValueError(f"--best-speed with --speed {cfg.speed}: choose one")
         cfg = replace(cfg, speed=best_speed(args.run_policy))
         print(f"best speed held by {args.run_policy}: {cfg.speed} m/s")
@@ -129,7 +129,7 @@ def _dash(args: DashArgs) -> int:
         raise ValueError("--study-speed: give at least one speed command, e.g. --study-speed 4 5")
     for v in args.study_speed or ():
         replace(cfg, speed=v)  # a bad speed fails before any simulation
-    _refuse_unused(args, cfg)
+    _refuse_unused(args, cfg, argv)
     default_n = 25 if args.study_stop else 10 if args.study_speed else 1
     n = args.trials if args.trials is not None else default_n
     groups = len(STOP_STRATEGIES) if args.study_stop else len(args.study_speed or (1,))
@@ -180,15 +180,22 @@ def _dash(args: DashArgs) -> int:
     return 0
 
 
-def _refuse_unused(args: DashArgs, cfg: DashConfig) -> None:
-    """A flag the study would drop without a word is an error instead."""
+def _given(argv: list[str], flag: str, differs: bool) -> bool:
+    """Whether `flag` was given: on the command line (even at its default value) or, without
+    an argv, a value other than the default."""
+    return flag_given(argv, flag) or differs
+
+
+def _refuse_unused(args: DashArgs, cfg: DashConfig, argv: list[str] = ()) -> None:
+    """A flag the study would drop without a word is an error instead (given at its default
+    value too: `--speed 4` is dropped as `--speed 3` would be)."""
     speeds = args.study_speed or ()
     if len(set(speeds)) != len(speeds):
         given = " ".join(f"{v:g}" for v in speeds)
         raise ValueError(f"--study-speed {given}: a speed given twice; give each once")
-    if speeds and cfg.speed != DashConfig().speed:
+    if speeds and _given(argv, "--speed", cfg.speed != DashConfig().speed):
         raise ValueError(f"--speed {cfg.speed:g} with --study-speed: the study sets its speeds")
-    if args.study_stop and cfg.stop != DashConfig().stop:
+    if args.study_stop and _given(argv, "--stop", cfg.stop != DashConfig().stop):
         raise ValueError(f"--stop {cfg.stop} with --study-stop: the study runs every strategy")
 
 

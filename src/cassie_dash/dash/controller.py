@@ -253,7 +253,7 @@ class DashController:
         loaded = (st.foot_force[:, :, 2] > c.contact_force).all(-1)
         span = t - self._still_t
         net = (st.base_pos[:, :2] - self._still_ref).norm(dim=-1) / span.clamp(min=_EPS)
-        speed = torch.where(span > _EPS, net, st.base_vel_h.norm(dim=-1))
+        speed = torch.where(span > _EPS, net, st.base_vel_h[:, :2].norm(dim=-1))  # horizontal
         still = speed < c.still_speed
         self._fail(mask & ~still, "moving", t)
         self._fail(mask & ~loaded, "contact", t)

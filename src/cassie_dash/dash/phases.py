@@ -34,7 +34,7 @@ import torch
 
 from cassie_dash.checks import check_ranges
 from cassie_dash.gait import clock
-from cassie_dash.gait.schedule import FREQ_RANGE
+from cassie_dash.gait.schedule import FREQ_RANGE, RATIO_RANGE
 from cassie_dash.io import atomic_write_text, read_json
 
 PHASES_FORMAT = "cassie_dash.phases/1"
@@ -114,6 +114,11 @@ class GaitPhases:
 
     def __post_init__(self) -> None:
         check_stop_freq(self.stop_freq, "GaitPhases.stop_freq")
+        lo, hi = RATIO_RANGE  # the clock's swing ratios (set_commands would refuse it mid-dash)
+        if self.stop_ratio is not None and not lo <= self.stop_ratio <= hi:
+            raise ValueError(
+                f"GaitPhases.stop_ratio={self.stop_ratio}: allowed range [{lo}, {hi}] (or None)"
+            )
         values = (self.start_phase, *self.apex_phase)
         if len(self.apex_phase) != 2 or not all(0.0 <= float(v) < 1.0 for v in values):
             raise ValueError(
@@ -141,19 +146,42 @@ class GaitPhases:
         for key in ("start_phase", "apex_phase"):
             if key not in raw:
                 raise ValueError(f"{path}: missing field {key!r}")
-        return cls(
-            start_phase=float(raw["start_phase"]),
-            apex_phase=(float(raw["apex_phase"][0]), float(raw["apex_phase"][1])),
-            crossing_left=float(raw.get("crossing_left", float("nan"))),
-            crossing_right=float(raw.get("crossing_right", float("nan"))),
-            n_crossings=tuple(int(v) for v in raw.get("n_crossings", (0, 0))),
-            n_swings=tuple(int(v) for v in raw.get("n_swings", (0, 0))),
-            swing_source=str(raw.get("swing_source", "contact")),
-            apex_lock=tuple(float(v) for v in raw.get("apex_lock", (float("nan"),) * 2)),
-            stop_freq=None if raw.get("stop_freq") is None else float(raw["stop_freq"]),
-            stop_ratio=None if raw.get("stop_ratio") is None else float(raw["stop_ratio"]),
-            meta=dict(raw.get("meta", {})),
+
+        def get(key: str, parse: Any, default: Any) -> Any:  # a bad field named, no traceback
+            try:
+                return parse(raw[key]) if key in raw else default
+            except (TypeError, ValueError, IndexError) as e:
+                raise ValueError(f"{path}: field {key!r} = {raw[key]!r} ({e})") from None
+
+        def pair(kind: type) -> Any:  # (left, right)
+            def parse(v: Any) -> tuple:
+                if len(v) != 2:
+                    raise ValueError(f"want 2 values (left, right), got {len(v)}")
+                return kind(v[0]), kind(v[1])
+
+            return parse
+
+        def opt(v: Any) -> float | None:
+            return None if v is None else float(v)
+
+        nan = float("nan")
+        fields = dict(
+            start_phase=get("start_phase", float, None),
+            apex_phase=get("apex_phase", pair(float), None),
+            crossing_left=get("crossing_left", float, nan),
+            crossing_right=get("crossing_right", float, nan),
+            n_crossings=get("n_crossings", pair(int), (0, 0)),
+            n_swings=get("n_swings", pair(int), (0, 0)),
+            swing_source=get("swing_source", str, "contact"),
+            apex_lock=get("apex_lock", pair(float), (nan, nan)),
+            stop_freq=get("stop_freq", opt, None),
+            stop_ratio=get("stop_ratio", opt, None),
+            meta=get("meta", dict, {}),
         )
+        try:
+            return cls(**fields)
+        except ValueError as e:  # a value out of its range: the file named too
+            raise ValueError(f"{path}: {e}") from None
 
 
 def check_stop_freq(freq: float | None, name: str) -> None:
