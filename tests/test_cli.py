@@ -192,6 +192,7 @@ def test_eval_run_bad_input(random_policy: str, capsys) -> None:
     assert "/nonexistent/policy" in capsys.readouterr().err
     for flags, msg in (
         (["--seconds", "2", "--settle", "2"], "seconds=2.0: must exceed the 2.0 s settle"),
+        (["--seconds", "3.01", "--settle", "3"], "by at least one 25 ms policy step"),
         (["--settle", "-1"], "eval.settle_s=-1.0: allowed range [0, 3600]"),
         (["--ramp", "-0.5"], "eval.ramp_s=-0.5: allowed range [0, 3600]"),
         (["--seconds", "1e6"], "eval.seconds=1000000.0: allowed range [0, 36000]"),

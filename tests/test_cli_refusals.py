@@ -34,6 +34,9 @@ from cassie_dash.cli import main
          "phases file policies is a folder"),
         (["eval", "run", "--gait-window", "5", "--seconds", "4"],
          "--gait-window sets gait.png, which only --out DIR writes"),
+        (["train", "run", "--seed", str(2**64), "--out", "/tmp/never/train"],
+         f"seed={2**64}: allowed range [0, {2**63 - 1}]"),
+        (["dash", "--seed", "-1", "--out", "/tmp/never/dash"], "seed=-1: allowed range [0, "),
     ],
 )  # fmt: skip
 def test_refused_before_any_work(argv, message, capsys) -> None:

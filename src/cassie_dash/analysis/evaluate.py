@@ -24,6 +24,7 @@ from cassie_dash.gait import clock
 from cassie_dash.gait.schedule import GaitSchedule, HandTuned
 from cassie_dash.model.mjcf import ModelConfig
 from cassie_dash.sim.randomize import RandomizationConfig
+from cassie_dash.tasks.env import POLICY_DT
 from cassie_dash.tasks.run import RunTask
 from cassie_dash.tasks.state import CONTACT_N
 
@@ -114,13 +115,13 @@ def run_evaluation(
     bad = [v for v in speeds if not 0.0 <= v <= 6.0]
     if bad:
         raise ValueError(f"speeds {bad}: allowed range [0, 6] m/s")
-    if seconds <= settle_s:
-        raise ValueError(
-            f"seconds={seconds}: must exceed the {settle_s} s settle left out of the mean "
-            "(--seconds, --settle)"
-        )
     check_ranges("eval", {"episodes": (episodes, 1, 100_000), "settle_s": (settle_s, 0, 3600)})
     check_ranges("eval", {"ramp_s": (ramp_s, 0, 3600), "seconds": (seconds, 0, 36_000)})
+    if round(seconds / POLICY_DT) <= round(settle_s / POLICY_DT):  # at least one step to mean
+        raise ValueError(
+            f"seconds={seconds}: must exceed the {settle_s} s settle left out of the mean by "
+            f"at least one {POLICY_DT * 1000:g} ms policy step (--seconds, --settle)"
+        )
     substeps = substeps_for(physics_dt)  # 25 ms must be a whole number of physics steps
     schedule = schedule or HandTuned()
     cmd = torch.tensor(speeds, dtype=torch.float32).repeat_interleave(episodes)

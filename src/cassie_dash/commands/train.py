@@ -143,7 +143,10 @@ def _train(name: str, args: TrainRunArgs | TrainStandArgs) -> int:
     stop = preflight(args)
     if stop:
         return _refuse(stop)
-    task_cfg = replace(args.task, num_envs=args.envs, nthread=args.threads, seed=args.seed)
+    try:  # --seed reaches the task's generator here (its range is the task config's)
+        task_cfg = replace(args.task, num_envs=args.envs, nthread=args.threads, seed=args.seed)
+    except ValueError as e:
+        return _refuse(str(e))
     lib = getattr(task_cfg, "pose_library", None)
     if lib and not Path(lib).exists():  # the default one (a given one is checked by `refused`)
         print(f"pose library {lib} missing: nominal starts only (--task.pose-library sets one)")

@@ -103,6 +103,7 @@ class EnvConfig:
 
     def __post_init__(self) -> None:
         checks = {
+            "seed": (self.seed, 0, 2**63 - 1),  # what torch.Generator.manual_seed takes
             "num_envs": (self.num_envs, 1, 1_000_000),
             "nthread": (self.nthread, 1, 1024),
             "substeps": (self.substeps, 1, 1000),
