@@ -170,6 +170,22 @@ def test_a_failed_trial_has_no_splits_after_its_failure() -> None:
     assert torch.isnan(sp.times[1]).all() and math.isnan(float(sp.cruise_speed[1]))
 
 
+def test_a_fall_on_the_crossing_step_is_no_split_either() -> None:
+    """The controller gives no finish to a world that falls on the step it crosses the line
+    (the record is the fallen robot); its splits agree: no finish, no cruising speed."""
+    ref, _, _, _ = run_fake(["apex"])
+    crossed = ref.record.x[:, 0] >= CFG.distance
+    k = int(crossed.to(torch.int8).argmax())  # record k is after env step k (the first at 0)
+    out, _, _, _ = run_fake(["apex"], fall_at={0: k})
+    assert math.isfinite(float(ref.finish_time[0])) and out.reason[0] == REASONS.index("fell")
+    assert float(out.fall[0, 1]) >= CFG.distance > float(out.record.x[k - 1, 0])
+    assert math.isnan(float(out.finish_time[0]))
+    sp = splits_of(out)
+    assert math.isnan(float(sp.times[0, -1])) and math.isnan(float(sp.cruise_speed[0]))
+    later, _, _, _ = run_fake(["apex"], fall_at={0: k + 1})  # a step later: it finished
+    assert math.isfinite(float(splits_of(later).times[0, -1]))
+
+
 def test_split_marks() -> None:
     assert split_marks(100.0) == [10.0 * i for i in range(1, 11)]
     assert split_marks(25.0) == [10.0, 20.0, 25.0]

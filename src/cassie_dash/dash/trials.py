@@ -187,7 +187,11 @@ def splits_of(out: DashOutcome) -> Splits | None:
     if out.record is None:
         return None
     start = out.times[:, EVENTS.index("accelerate")]
-    return dash_splits(out.record, start, out.distance, out.failed_at)
+    end = out.failed_at
+    if end is not None:  # a fall's own record is the fallen robot: a mark it reached there
+        # counts no more than the finish line does in the controller (a fall is a failure)
+        end = torch.where(out.fall[:, 0].isnan(), end, out.fall[:, 0] - 1e-6)
+    return dash_splits(out.record, start, out.distance, end)
 
 
 def summarize(out: DashOutcome) -> dict[str, Any]:
