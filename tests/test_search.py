@@ -457,3 +457,40 @@ def test_a_grid_wider_than_the_policys_training_is_said() -> None:
     assert said == ["freq_offset: the grid spans +-0.625 Hz, the training +-0.3 Hz"]
     assert wider_than_trained(narrow, SearchConfig(freq_offset=0.3)) == []
     assert wider_than_trained(FakePolicy(), SearchConfig()) == []  # nothing recorded
+
+
+def test_an_interrupted_search_resumes_from_its_finished_chunks(tmp_path, monkeypatch) -> None:
+    """Chunks finished before an interruption are kept (keyed by policy and config) and not run
+    again; the resumed search's grid equals an uninterrupted one's; the chunk folder goes once
+    the outputs are written; another policy's chunks are not taken."""
+    import cassie_dash.analysis.search as S
+
+    cfg = SearchConfig.quick(max_worlds=5, threads=1)  # 18 combinations in 4 chunks
+    who = {"path": "p.pt", "sha256": "a", "weights": "w1"}
+    S.run_search(FakePolicy(), cfg, tmp_path / "ref", progress=False, fitted_on=who)
+    real, calls = S.chunk_costs, []
+
+    def flaky(*a, **kw):
+        calls.append(len(kw["speed"]))
+        if len(calls) == 3:
+            raise KeyboardInterrupt  # the user stops the search during the third chunk
+        return real(*a, **kw)
+
+    monkeypatch.setattr(S, "chunk_costs", flaky)
+    out = tmp_path / "run"
+    with pytest.raises(KeyboardInterrupt):
+        S.run_search(FakePolicy(), cfg, out, progress=False, fitted_on=who)
+    assert len(list((out / ".search_chunks").glob("*.npz"))) == 2
+    calls.clear()
+    S.run_search(FakePolicy(), cfg, out, progress=False, fitted_on=who)
+    assert calls == [5, 3]  # only the chunks the interruption left
+    assert _read(out / "grid.csv") == _read(tmp_path / "ref" / "grid.csv")
+    assert not (out / ".search_chunks").exists()
+    # another policy's chunk files are ignored (and replaced)
+    calls.clear()
+    with pytest.raises(KeyboardInterrupt):
+        S.run_search(FakePolicy(), cfg, out, progress=False, fitted_on=who)
+    assert len(list((out / ".search_chunks").glob("*.npz"))) == 2
+    calls[:] = [0, 0, 0]  # no more interruptions
+    S.run_search(FakePolicy(), cfg, out, progress=False, fitted_on=who | {"weights": "w2"})
+    assert len(calls) == 3 + 4  # every chunk again

@@ -14,6 +14,7 @@ import numpy as np
 import torch
 from rich.progress import Progress
 
+from cassie_dash.analysis.chunk_cache import ChunkCache
 from cassie_dash.analysis.rollout import ActorPolicy, eval_config
 from cassie_dash.model.mjcf import ModelConfig
 from cassie_dash.tasks.env import POLICY_DT
@@ -85,22 +86,39 @@ def map_chunks(
     label: str,
     progress: bool = True,
     ray_address: str | None = None,
+    cache: ChunkCache | None = None,
 ) -> list[dict[str, np.ndarray]]:
     """fn(policy, **job) for every job, in turn here or as Ray tasks, with a progress bar over
-    world-steps (`steps[i]` per world of job i); results in job order."""
+    world-steps (`steps[i]` per world of job i); results in job order. With a `cache`, jobs it
+    holds are taken from it and every finished job is saved to it as it ends (a resume)."""
     sizes = [len(j["speed"]) for j in jobs]
     outs: list = [None] * len(jobs)
+    if cache is not None:
+        for i, job in enumerate(jobs):
+            outs[i] = cache.load(i, job)
+    todo = [i for i in range(len(jobs)) if outs[i] is None]
+    held = [i for i in range(len(jobs)) if outs[i] is not None]
+    if held and progress:
+        print(f"{label}: resuming, {len(held)} of {len(jobs)} chunks from {cache.folder}")
     with Progress(disable=not progress) as bar:
         total = sum(n * s for n, s in zip(sizes, steps, strict=True))
-        task = bar.add_task(f"{label}: 0/{sum(sizes)} rollouts", total=total)
+        finished = sum(sizes[i] * steps[i] for i in held)
+        worlds = sum(sizes[i] for i in held)
+        task = bar.add_task(f"{label}: {worlds}/{sum(sizes)} rollouts", total=total)
+        bar.update(task, completed=finished)
         local = (
-            (i, fn(policy, **job, on_step=lambda n=sizes[i]: bar.advance(task, n)))
-            for i, job in enumerate(jobs)
+            (i, fn(policy, **jobs[i], on_step=lambda n=sizes[i]: bar.advance(task, n)))
+            for i in todo
         )
-        results = _ray_results(fn, policy, jobs, ray_address) if ray_address else local
-        finished = worlds = 0
+        if ray_address and todo:
+            ray_jobs = [jobs[i] for i in todo]
+            results = ((todo[k], r) for k, r in _ray_results(fn, policy, ray_jobs, ray_address))
+        else:
+            results = local
         for i, res in results:
             outs[i] = res
+            if cache is not None:
+                cache.save(i, jobs[i], res)
             finished, worlds = finished + sizes[i] * steps[i], worlds + sizes[i]
             desc = f"{label}: {worlds}/{sum(sizes)} rollouts"
             bar.update(task, completed=finished, description=desc)

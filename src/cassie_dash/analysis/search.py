@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -50,11 +50,16 @@ from cassie_dash.analysis.batch import (
     ramp_fn,
     substeps_for,
 )
+from cassie_dash.analysis.chunk_cache import ChunkCache, study_key
 from cassie_dash.analysis.figures import schedule_figure, write_table
 from cassie_dash.analysis.rollout import COT_MIN_DISTANCE, ActorPolicy, rollout
 from cassie_dash.analysis.scoring import fit_schedule, score_table, table_schedule
 from cassie_dash.gait.schedule import FREQ_RANGE, RATIO_RANGE, HandTuned, Polynomial
 from cassie_dash.model.constants import JOINT_TORQUE_LIMIT, NOLOAD_SPEED_JOINT, TOTAL_MASS
+
+CHUNK_FORMAT = "search-costs/2"
+"""What a saved chunk's costs mean; change it with `window_costs` / `chunk_costs`, so that an
+interrupted search resumed by newer code runs its chunks again (`chunk_cache`)."""
 
 TRAINED_SPEED_RANGE = (0.0, 5.0)
 """Forward speeds [m/s] the running policy is trained on, when its metadata does not say."""
@@ -254,8 +259,10 @@ def simulate_grid(
     cfg: SearchConfig,
     progress: bool = True,
     ray_address: str | None = None,
+    cache: ChunkCache | None = None,
 ) -> dict[str, np.ndarray]:
-    """Raw costs (plus mean_speed, fell, settle) of every grid combination, in grid order."""
+    """Raw costs (plus mean_speed, fell, settle) of every grid combination, in grid order
+    (chunks found in `cache` are not simulated again)."""
     settle = settle_steps(grid["speed"], cfg)
     idx = chunks_by_settle(settle, cfg.max_worlds)
     jobs = [
@@ -264,7 +271,7 @@ def simulate_grid(
         for i in idx
     ]  # fmt: skip
     steps = [int(settle[i].max()) + cfg.window for i in idx]
-    parts = map_chunks(chunk_costs, policy, jobs, steps, "search", progress, ray_address)
+    parts = map_chunks(chunk_costs, policy, jobs, steps, "search", progress, ray_address, cache)
     return concat(parts, idx, len(settle)) | {"settle_steps": settle}
 
 
@@ -323,11 +330,21 @@ def run_search(
     fitted_on: dict | None = None,
 ) -> SearchResult:
     """Search, then write grid.csv, top5.csv, schedule.json, table.json and schedule.png;
-    `fitted_on` ({path, sha256} of the policy file) is recorded in the two schedules."""
+    `fitted_on` ({path, sha256, weights} of the policy file) is recorded in the two schedules
+    and makes the search resumable: finished chunks wait in `out/.search_chunks` until the
+    outputs are written (a policy object without a file has nothing to key them by)."""
     validate(cfg, trained_speed_range(policy))
     out = Path(out)
     grid = gait_grid(cfg)
-    raw = simulate_grid(policy, grid, cfg, progress, ray_address)
+    cache = None
+    if fitted_on:
+        import mujoco
+
+        ident = fitted_on.get("weights") or fitted_on.get("sha256")
+        key = study_key(policy=ident, cfg=asdict(replace(cfg, threads=1)), format=CHUNK_FORMAT,
+                        mujoco=mujoco.__version__)  # fmt: skip
+        cache = ChunkCache(out / ".search_chunks", key)
+    raw = simulate_grid(policy, grid, cfg, progress, ray_address, cache)
     table = score_table(grid, raw, cfg.top_k) | {"settle_steps": raw["settle_steps"]}
     paths = {"grid": str(out / "grid.csv"), "top5": str(out / "top5.csv")}
     write_table(paths["grid"], table)
@@ -350,4 +367,6 @@ def run_search(
     else:  # no fit: an earlier search's schedule in --out would pass for this one's
         for name in ("schedule.json", "table.json", "schedule.png"):
             (out / name).unlink(missing_ok=True)
+    if cache is not None:
+        cache.clear()
     return SearchResult(table=table, schedule=schedule, paths=paths)
