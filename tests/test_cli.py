@@ -311,11 +311,12 @@ def test_bench_functions_run_on_tiny_sizes() -> None:
     from cassie_dash.sim.bench import bench_sim
     from cassie_dash.tasks.bench import bench_env
 
-    rows = bench_sim(ns=(2,), threads=(1,), seconds=0.05, repeats=1)
+    ticks = []  # the progress bar's callback: len(ns) x len(threads) x repeats, 2 x repeats
+    rows = bench_sim(ns=(2, 3), threads=(1,), seconds=0.05, repeats=2, tick=lambda: ticks.append(1))
     assert set(rows[0]) >= {"n", "threads", "steps_per_s", "ceiling_steps_per_s", "ratio"}
-    assert rows[0]["ratio"] > 0
-    row = bench_env(n=4, threads=1, steps=5, repeats=1)
-    assert row["ratio"] > 0
+    assert rows[0]["ratio"] > 0 and len(ticks) == 4
+    row = bench_env(n=4, threads=1, steps=5, repeats=2, tick=lambda: ticks.append(1))
+    assert row["ratio"] > 0 and len(ticks) == 4 + 4
 
 
 def test_eval_stand_json(tmp_path, capsys) -> None:
@@ -343,6 +344,7 @@ def test_eval_stand_json(tmp_path, capsys) -> None:
     res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert res["trials"] == 2 and 0.0 < res["nominal_held_s"] <= 1.0
     assert 0.0 <= res["success_apex"] <= 1.0 and 0.0 <= res["success_random"] <= 1.0
+    assert res["apex_clock_phases"] == [0.5, 0.5]  # the right foot's own 0.0 is clock 0.5
     # a mistyped phases file is an error, not random starts reported as apex starts
     short = [*argv[:-1], str(tmp_path / "typo.json"), "--trials", "1", "--nominal-seconds", "1"]
     assert main(short) == 2

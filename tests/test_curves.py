@@ -119,3 +119,16 @@ def test_curves_command_refuses_a_folder_without_metrics(tmp_path: Path, capsys)
     bad = write_metrics(tmp_path / "other.csv", [{"speed": 1}])
     assert curves_main([str(bad), "--out", str(tmp_path / "c.png")]) == 2
     assert "not a training metrics.csv" in capsys.readouterr().err
+
+
+def test_a_run_within_one_bin_is_drawn_as_a_dot(tmp_path: Path, monkeypatch) -> None:
+    """A short run beside a long one has one bin: a line through one point would not show."""
+    import cassie_dash.analysis.curves as C
+
+    drawn = {}
+    monkeypatch.setattr(C, "save_figure", lambda fig, path: drawn.setdefault("fig", fig))
+    long, short = (load_curve(a_run(tmp_path / k, n=n)) for k, n in (("long", 40), ("short", 2)))
+    C.curves_figure(tmp_path / "c.png", [long, short], ["fall_rate"], width=0.5)
+    lines = {ln.get_label(): ln for ln in drawn["fig"].axes[0].get_lines()}
+    assert len(lines["short"].get_xdata()) == 1 and lines["short"].get_marker() == "o"
+    assert lines["long"].get_marker() in ("", "None")

@@ -148,6 +148,24 @@ def test_the_stepping_rollout_runs_at_the_given_clock_and_skips_the_settle(monke
         assert not seen["valid"][:10].any() and (seen["valid"][10:] == alive[10:]).all()
 
 
+def test_a_policy_that_falls_while_stepping_in_place_is_named_in_the_error() -> None:
+    """Too little to measure because the robot fell: the error says how many worlds fell."""
+    import torch
+
+    from cassie_dash.dash import phases as P
+
+    class Kick:  # every joint at its clip: falls within the settle
+        def reset(self, mask=None) -> None:
+            pass
+
+        def act(self, obs: torch.Tensor) -> torch.Tensor:
+            return torch.full((obs.shape[0], 10), 3.0)
+
+    cfg = P.PhaseConfig(steps=60, settle_steps=10, worlds=2, nthread=1)
+    with pytest.raises(ValueError, match=r"\(2 of 2 worlds fell while stepping in place\)"):
+        P._step_in_place(Kick(), cfg, None, False)
+
+
 def test_the_apex_is_refined_between_samples() -> None:
     """A parabolic swing sampled 0.04 cycle apart, its top 0.01 off every sample: the apex
     comes back exactly (the three-point parabola through the highest samples)."""

@@ -406,7 +406,14 @@ def test_bench_train_reports_rates() -> None:
 
 
 def test_bench_train_times_collection_threads_side_by_side() -> None:
-    out = bench_train(lambda: ReachEnv(), small_ppo(), iterations=1, ab_collect_threads=True)
+    from cassie_dash.learn.bench import bench_ticks
+
+    ticks = []
+    out = bench_train(
+        lambda: ReachEnv(), small_ppo(), iterations=2, ab_collect_threads=True,
+        tick=lambda: ticks.append(1),
+    )  # fmt: skip
+    assert len(ticks) == bench_ticks(2, 1, True) == 1 + 6 + 4  # the bar's total, reached
     assert out["collect_1_thread_iteration_s"] > 0
     assert out["collect_update_threads_iteration_s"] > 0
     assert out["collect_1_thread_speedup"] == pytest.approx(
@@ -498,3 +505,12 @@ def test_an_update_that_leaves_a_weight_non_finite_stops_before_it_is_saved(
     assert ckpt["iteration"] == 2
     assert all(torch.isfinite(v).all() for v in ckpt["critic_state_dict"].values())
     assert [int(r["iteration"]) for r in read_csv(tmp_path / "metrics.csv")] == [1, 2]
+
+
+def test_the_progress_eta_is_never_negative() -> None:
+    """The last iteration overshoots the sample budget by up to one rollout: ETA 0, not -1 day."""
+    from cassie_dash.learn.runner import _progress_fields
+
+    row = {"iteration": 7, "samples": 20_160, "mean_reward": 1.0, "mean_episode_length": 9.0}
+    assert _progress_fields(row, 59.0, 20_000)["rate"] == "59 samples/s  ETA 0:00:00"
+    assert _progress_fields(row, 10.0, 20_260)["rate"] == "10 samples/s  ETA 0:00:10"

@@ -68,7 +68,7 @@ def test_resume_continues_with_the_checkpoints_settings(trained, tmp_path, capsy
     argv = ["train", "run", *TINY, "--out", str(out), "--resume", str(trained)]
     assert main([*argv, "--samples", str(2 * ITERATION)]) == 0
     said = capsys.readouterr().out
-    assert "with the settings it was trained with" in said
+    assert f"resuming {trained} into {out} with the settings it was trained with" in said
     assert f"samples: {ITERATION} -> {2 * ITERATION}" in said
     first, then = _config(trained), _config(out / "latest.pt")
     assert load_checkpoint(out / "latest.pt")["iteration"] == 2
@@ -274,3 +274,26 @@ def test_the_runs_own_options_reach_the_runner(tmp_path, capsys) -> None:
     assert e.value.code == 2
     assert "log_interval=0: allowed range [1" in " ".join(capsys.readouterr().err.split())
     assert not bad.exists()
+
+
+def test_a_resume_says_what_its_checkpoint_lacks_before_what_the_flags_change(
+    trained, tmp_path, capsys
+) -> None:
+    """A setting the checkpoint does not record (or no longer a setting) is named with the
+    default it takes, before the flags' changes from those defaults."""
+    from cassie_dash.learn.checkpoint import atomic_save
+
+    ck = load_checkpoint(trained)
+    cfg = json.loads(ck["config_json"])
+    del cfg["env"]["stop_prob"]
+    cfg["env"]["retired_knob"] = 1.0
+    ck["config_json"] = json.dumps(cfg)
+    old = atomic_save(ck, tmp_path / "old.pt")
+    capsys.readouterr()
+    argv = ["train", "run", *TINY, "--out", str(tmp_path / "r"), "--resume", str(old)]
+    assert main([*argv, "--samples", str(2 * ITERATION)]) == 0
+    said = capsys.readouterr().out
+    lacks = said.index("task.stop_prob: not recorded, today's default")
+    dropped = said.index("task.retired_knob: no longer a setting, dropped")
+    assert said.index("resuming") < lacks < said.index("changed by flags:")
+    assert dropped < said.index("changed by flags:")

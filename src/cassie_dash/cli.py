@@ -15,7 +15,8 @@ from __future__ import annotations
 import json
 import os
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import tyro
@@ -43,6 +44,17 @@ def emit_json(obj: dict) -> None:
     print(json.dumps(obj), flush=True)
 
 
+@contextmanager
+def ticking(label: str, total: int) -> Iterator[Callable[[], None]]:
+    """A transient progress bar over a benchmark's `total` measurements; yields the callback
+    that advances it (benchmarks call it between timed sections)."""
+    from rich.progress import Progress
+
+    with Progress(transient=True) as bar:
+        task = bar.add_task(label, total=total)
+        yield lambda: bar.advance(task)
+
+
 @dataclass
 class BenchSimArgs:
     """Policy steps/s of the batched simulator vs plain mj_step loops (the ceiling)."""
@@ -58,10 +70,9 @@ def bench_sim_cmd(argv: list[str], prog: str) -> int:
     args = tyro.cli(BenchSimArgs, args=argv, prog=prog)
     from cassie_dash.sim.bench import bench_sim
 
-    if args.quick:
-        rows = bench_sim(ns=(1, 16, 64), threads=(1, 2), seconds=0.25, repeats=3)
-    else:
-        rows = bench_sim(ns=(1, 16, 64, 256), threads=(1, 2), seconds=1.0, repeats=2)
+    ns, seconds, repeats = ((1, 16, 64), 0.25, 3) if args.quick else ((1, 16, 64, 256), 1.0, 2)
+    with ticking("bench sim", len(ns) * 2 * repeats) as tick:
+        rows = bench_sim(ns=ns, threads=(1, 2), seconds=seconds, repeats=repeats, tick=tick)
     _table(rows)
     if args.json:
         emit_json({"results": rows})
@@ -92,7 +103,8 @@ def bench_env_cmd(argv: list[str], prog: str) -> int:
     args = tyro.cli(BenchEnvArgs, args=argv, prog=prog)
     from cassie_dash.tasks.bench import bench_env
 
-    row = bench_env(args.envs, args.threads, steps=100 if args.quick else 400, repeats=2)
+    with ticking("bench env", 2 * 2) as tick:
+        row = bench_env(args.envs, args.threads, 100 if args.quick else 400, 2, tick)
     _table([row])
     if args.json:
         emit_json({"ratio": row["ratio"], "results": [row]})

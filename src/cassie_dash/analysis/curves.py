@@ -139,7 +139,10 @@ def curves_figure(
             xv = _x(c, x)
             xs, ys = binned(xv, c.cols.get(col, np.full_like(xv, math.nan)), width)
             keep = xs <= x_max if x_max is not None else slice(None)
-            ax.plot(xs[keep], ys[keep], lw=1.2, color=color, label=c.name)
+            one = np.size(xs[keep]) == 1  # a run within one bin: a dot, not an empty line
+            ax.plot(
+                xs[keep], ys[keep], lw=1.2, color=color, label=c.name, marker="o" if one else ""
+            )
         ax.set_xlim(0.0, x_max)  # every panel on the same axis, also where a run logs late
         ax.set_title(col, fontsize=10)
         ax.set_xlabel(X_AXES[x][2])

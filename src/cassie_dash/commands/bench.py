@@ -13,7 +13,7 @@ import torch
 import tyro
 
 from cassie_dash.checks import check_ranges
-from cassie_dash.cli import _table, command, emit_json
+from cassie_dash.cli import _table, command, emit_json, ticking
 from cassie_dash.commands.train import TRAIN_SUBSTEPS, TrainRunArgs, campaign_ppo, training_model
 from cassie_dash.tasks import registry
 from cassie_dash.tasks.run import RunTaskConfig
@@ -153,18 +153,21 @@ class BenchTrainArgs:
 @command("bench train", "training samples/s (collection + update) vs the task alone")
 def bench_train_cmd(argv: list[str], prog: str) -> int:
     args = tyro.cli(BenchTrainArgs, args=argv, prog=prog)
-    from cassie_dash.learn.bench import bench_train
+    from cassie_dash.learn.bench import bench_ticks, bench_train
 
     def make_env():
         cfg = RunTaskConfig(num_envs=args.envs, substeps=TRAIN_SUBSTEPS, model=training_model())
         return registry.make("run", cfg)
 
-    row = bench_train(
-        make_env,
-        campaign_ppo(),
-        iterations=args.iterations or (3 if args.quick else 10),
-        ab_collect_threads=args.ab_collect_threads,
-    )
+    iterations = args.iterations or (3 if args.quick else 10)
+    with ticking("bench train", bench_ticks(iterations, 1, args.ab_collect_threads)) as tick:
+        row = bench_train(
+            make_env,
+            campaign_ppo(),
+            iterations=iterations,
+            ab_collect_threads=args.ab_collect_threads,
+            tick=tick,
+        )
     flat = {k: (round(v, 4) if isinstance(v, float) else v) for k, v in row.items()}
     _table([flat])
     if args.json:

@@ -331,5 +331,5 @@ def stand_eval(args: EvalStandArgs) -> dict:
         "fell_apex": rate(res["fell"][:n]),
         "fell_random": rate(res["fell"][n:]),
         "nominal_held_s": round(float(nom["up_s"][0]), 3),  # up to a fall, if any
-        "apex_phases": apex,
+        "apex_clock_phases": apex,  # the (left) clock phase at each foot's apex, as drawn
     }

@@ -36,7 +36,8 @@ class ShipArgs(ShipBase):
     """Export a checkpoint to a policy folder and record its evaluation in meta.json."""
 
     eval_seconds: float = 13.0
-    """Episode length of the evaluation stored in meta.json [s] (0 skips it)."""
+    """Episode length of the evaluation stored in meta.json [s]: 0 skips it, else in (3, 3600]
+    (the mean speed is taken after 3 s)."""
     speeds: str = "0,1,2,3,4,5"
     """Speeds of the stored evaluation [m/s]."""
 

@@ -252,7 +252,8 @@ def resume_defaults(cls: type[A], name: str, path: str) -> tuple[A, list[str], i
     now = _flat({"task": config_to_dict(task), "ppo": config_to_dict(ppo)})
     recorded = [f"task.{k}" for k in missing] + [f"ppo.{k}" for k in missing_ppo]
     notes += [f"{k}: not recorded, today's default {now.get(k, '')}" for k in recorded]
-    notes += [f"{k}: no longer a setting, dropped" for k in unknown + unknown_ppo]
+    dropped = [f"task.{k}" for k in unknown] + [f"ppo.{k}" for k in unknown_ppo]
+    notes += [f"{k}: no longer a setting, dropped" for k in dropped]
     return defaults, notes, int(data["samples"])
 
 
@@ -289,15 +290,17 @@ def _parse(cls: type[A], name: str, argv: list[str], prog: str) -> A:
         for k in new
         if k.startswith(keep) and old.get(k) != new[k]
     ]
-    lines = [f"resuming {path} with the settings it was trained with"]
+    # the defaults' own notes (a setting not recorded, dropped or substituted) come before
+    # the flags' changes from them
+    lines = [f"resuming {path} into {args.out} with the settings it was trained with", *notes]
     if changed:
         lines += ["changed by flags:", *(f"  {c}" for c in changed)]
     if args.samples <= done:
-        notes.append(
+        lines.append(
             f"its {done} samples reach the budget of {args.samples}: nothing to train; a larger "
             "--samples goes on"
         )
-    print("\n".join(lines + notes))
+    print("\n".join(lines))
     return args
 
 

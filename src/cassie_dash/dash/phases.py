@@ -350,12 +350,19 @@ def _step_in_place(policy: Any, cfg: PhaseConfig, freq: float | None, progress: 
         foot_z=tr.foot_pos[..., 2].numpy(),
         valid=valid,
     )
-    est = estimate_phases(
-        traces.phase, traces.grf, traces.foot_z, valid, float(ratio[0]),
-        cfg.contact_force, cfg.min_swing_steps,
-    )  # fmt: skip
+    fell = int(tr.fell.sum())
+    try:
+        est = estimate_phases(
+            traces.phase, traces.grf, traces.foot_z, valid, float(ratio[0]),
+            cfg.contact_force, cfg.min_swing_steps,
+        )  # fmt: skip
+    except ValueError as e:  # say why there was too little to measure, where it fell
+        if fell:
+            why = f"{fell} of {cfg.worlds} worlds fell while stepping in place"
+            raise ValueError(f"{e} ({why})") from None
+        raise
     gait = {"speed": 0.0, "ratio": float(ratio[0]), "freq": float(f[0])}
-    return est, traces, gait, int(tr.fell.sum())
+    return est, traces, gait, fell
 
 
 def measure_phases(

@@ -23,6 +23,7 @@ def bench_train(
     warmup: int = 1,
     seed: int = 0,
     ab_collect_threads: bool = False,
+    tick: Callable[[], None] | None = None,
 ) -> dict[str, Any]:
     """Measure one env three ways in the same process.
 
@@ -39,12 +40,15 @@ def bench_train(
         ab_collect_threads: Also time iterations alternating between one torch thread while
             collecting (``TrainConfig.collect_threads=1``) and the update's count (0), on the
             same runner and worlds, so both see the same host.
+        tick: Called after each iteration's worth of steps of every mode (`bench_ticks`
+            calls), between timed sections.
 
     Returns:
         Flat dict: samples/s per mode, per-iteration seconds of env step / policy inference /
         update, and the setup (worlds, steps, threads).
     """
     cfg = cfg or PPOConfig()
+    tick = tick or (lambda: None)
     env = make_env()
     with tempfile.TemporaryDirectory() as tmp:
         runner = Runner(env, cfg, TrainConfig(num_envs=env.num_envs, out_dir=tmp, progress=False))
@@ -54,6 +58,7 @@ def bench_train(
     runner.alg.train_mode()
     for _ in range(warmup):
         runner.train_iteration()
+        tick()
 
     totals = {"collect_s": 0.0, "env_s": 0.0, "policy_s": 0.0, "update_s": 0.0}
     t0 = perf_counter()
@@ -62,9 +67,10 @@ def bench_train(
         assert timing is not None
         for k in totals:
             totals[k] += timing[k]
+        tick()  # (a few microseconds inside the timed loop of seconds-long iterations)
     train_s = perf_counter() - t0
 
-    ab = _ab_collect_threads(runner, iterations) if ab_collect_threads else {}
+    ab = _ab_collect_threads(runner, iterations, tick) if ab_collect_threads else {}
 
     # env + deterministic inference, no storage/update (threads as in collection)
     if runner.train_cfg.collect_threads > 0:
@@ -74,7 +80,7 @@ def bench_train(
     obs = env.get_observations().to(runner.device)
     inf_env_s = inf_pol_s = 0.0
     with torch.inference_mode():
-        for _ in range(iterations * steps):
+        for k in range(iterations * steps):
             tp = perf_counter()
             actions = actor(obs)
             te = perf_counter()
@@ -84,18 +90,22 @@ def bench_train(
             actor.reset(dones)
             inf_pol_s += te - tp + perf_counter() - tn
             inf_env_s += tn - te
+            if k % steps == steps - 1:
+                tick()
 
     # env + random actions
     gen = torch.Generator(device=env.device).manual_seed(seed)
     rnd_env_s = 0.0
     with torch.inference_mode():
-        for _ in range(iterations * steps):
+        for k in range(iterations * steps):
             actions = cfg.init_std * torch.randn(
                 n, env.num_actions, generator=gen, device=env.device
             )
             te = perf_counter()
             env.step(actions)
             rnd_env_s += perf_counter() - te
+            if k % steps == steps - 1:
+                tick()
     torch.set_num_threads(update_threads)  # the caller's count again, as train_iteration does
 
     samples = iterations * per_iter
@@ -120,7 +130,14 @@ def bench_train(
     }
 
 
-def _ab_collect_threads(runner: Runner, iterations: int) -> dict[str, float]:
+def bench_ticks(iterations: int, warmup: int = 1, ab_collect_threads: bool = False) -> int:
+    """How many times `bench_train` calls its `tick`."""
+    return warmup + 3 * iterations + (2 * iterations if ab_collect_threads else 0)
+
+
+def _ab_collect_threads(
+    runner: Runner, iterations: int, tick: Callable[[], None]
+) -> dict[str, float]:
     """Median iteration time with 1 torch thread in collection vs the update's count,
     alternating iteration by iteration."""
     times: dict[int, list[float]] = {1: [], 0: []}
@@ -131,6 +148,7 @@ def _ab_collect_threads(runner: Runner, iterations: int) -> dict[str, float]:
         t = perf_counter()
         runner.train_iteration()
         times[k].append(perf_counter() - t)
+        tick()
     runner.train_cfg = base
     one, same = median(times[1]), median(times[0])
     return {

@@ -183,5 +183,6 @@ def say_randomization(policy: Any, drawn: Any) -> None:
     """Print the `randomization_differences` of a randomized evaluation, if any."""
     diff = randomization_differences(policy, drawn)
     if diff:
-        print("note: --dr draws the evaluation's ranges; the policy was trained on others:")
+        print("note: the randomized worlds draw the evaluation's ranges; the policy was trained "
+              "on others:")  # fmt: skip
         print("\n".join(f"  {d}" for d in diff))

@@ -388,7 +388,8 @@ def _resolve_layout(env: VecEnv, layout: ObsLayout | None, obs_dim: int) -> list
 
 
 def _progress_fields(row: dict[str, Any], rate: float, budget: int) -> dict[str, str]:
-    eta = (budget - row["samples"]) / rate if rate > 0 else math.nan
+    left = max(budget - row["samples"], 0)  # the last iteration overshoots by up to a rollout
+    eta = left / rate if rate > 0 else math.nan
     eta_s = str(datetime.timedelta(seconds=int(eta))) if math.isfinite(eta) else "?"
     info = (
         f"it {row['iteration']}  R {_f(row['mean_reward'])}  len {_f(row['mean_episode_length'])}"

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 
 import mujoco
 import numpy as np
@@ -83,11 +84,13 @@ def bench_sim(
     seconds: float = 1.0,
     substeps: int = 50,
     repeats: int = 2,
+    tick: Callable[[], None] | None = None,
 ) -> list[dict]:
     """Rows of {n, threads, steps_per_s, ceiling_steps_per_s, ratio, mb_per_world}.
 
     `seconds` of simulated time per measurement; ours and the ceiling alternate `repeats`
-    times and the best of each is kept (the machine is shared and noisy)."""
+    times and the best of each is kept (the machine is shared and noisy). `tick` is called
+    after each pair (len(ns) x len(threads) x repeats calls), between timed sections."""
     model = CpuSim(1, 1).model
     steps = max(1, round(seconds / (substeps * model.opt.timestep)))
     rows = []
@@ -98,6 +101,8 @@ def bench_sim(
                 o, mb = ours(n, th, steps, substeps)
                 c = ceiling(model, n, th, steps, substeps)
                 best_o, best_c = max(best_o, o), max(best_c, c)
+                if tick:
+                    tick()
             rows.append(
                 {
                     "n": n,

@@ -8,6 +8,7 @@ observations with noise, randomization at reset). Simulator-only = `CpuSim.set_t
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import replace
 
 import torch
@@ -15,8 +16,16 @@ import torch
 from cassie_dash.tasks.run import RunTask, RunTaskConfig
 
 
-def bench_env(n: int = 64, threads: int = 2, steps: int = 200, repeats: int = 2) -> dict:
-    """{n, threads, task_steps_per_s, sim_steps_per_s, ratio} (best of `repeats`, alternating)."""
+def bench_env(
+    n: int = 64,
+    threads: int = 2,
+    steps: int = 200,
+    repeats: int = 2,
+    tick: Callable[[], None] | None = None,
+) -> dict:
+    """{n, threads, task_steps_per_s, sim_steps_per_s, ratio} (best of `repeats`, alternating);
+    `tick` is called after each timed block (2 x repeats calls), outside the timing."""
+    tick = tick or (lambda: None)
     cfg = replace(RunTaskConfig(), num_envs=n, nthread=threads)
     env = RunTask(cfg)
     g = torch.Generator().manual_seed(0)
@@ -27,12 +36,14 @@ def bench_env(n: int = 64, threads: int = 2, steps: int = 200, repeats: int = 2)
         for a in actions:
             env.step(a)
         best_task = max(best_task, n * steps / (time.perf_counter() - t0))
+        tick()
         env.reset()
         t0 = time.perf_counter()
         for a in actions:
             env.sim.set_targets(env.neutral + a)
             env.sim.step(cfg.substeps)
         best_sim = max(best_sim, n * steps / (time.perf_counter() - t0))
+        tick()
         env.reset()
     return {
         "n": n,
