@@ -99,6 +99,7 @@ def test_a_run_folder_with_an_equals_sign_is_a_path(tmp_path: Path, capsys) -> N
         (["--x-max", "0"], "--x-max 0"),
         (["--x-max", "inf"], "--x-max inf: must be a finite number > 0"),
         (["--bin", "inf"], "--bin inf: must be a finite number > 0"),
+        (["--marks", "1", "nan"], "--marks nan: must be a finite x value"),
     ],
 )
 def test_curves_command_names_bad_input(tmp_path: Path, capsys, extra, message) -> None:

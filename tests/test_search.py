@@ -395,6 +395,7 @@ def test_search_quick_cli_writes_the_four_outputs(tmp_path, capsys) -> None:
         (["--top-k", "100"], "top_k=100: more than the 81 combinations"),
         (["--freq-offset", "inf"], "freq_offset=inf: allowed range (0, 2.5]"),
         (["--speed-min", "nan"], "speed_min=nan: need a finite speed"),
+        (["--speed-step", "1e-4"], "speed_step=0.0001: 45001 speeds from 0.5 to 5.0 m/s"),
         (["--policy", "/nonexistent/policy"], "not found"),
         (["--physics-dt", "0"], "physics_dt=0.0 s"),
         (["--physics-dt", "0.0007"], "whole multiple"),

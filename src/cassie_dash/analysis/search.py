@@ -57,6 +57,9 @@ from cassie_dash.analysis.scoring import fit_schedule, score_table, table_schedu
 from cassie_dash.gait.schedule import FREQ_RANGE, RATIO_RANGE, HandTuned, Polynomial
 from cassie_dash.model.constants import JOINT_TORQUE_LIMIT, NOLOAD_SPEED_JOINT, TOTAL_MASS
 
+MAX_SPEEDS = 1000
+"""Most target speeds in one search (each is up to 101 x 101 rollouts)."""
+
 CHUNK_FORMAT = "search-costs/2"
 """What a saved chunk's costs mean; change it with `window_costs` / `chunk_costs`, so that an
 interrupted search resumed by newer code runs its chunks again (`chunk_cache`)."""
@@ -277,7 +280,13 @@ def simulate_grid(
 
 def validate(cfg: SearchConfig, allowed: tuple[float, float]) -> None:
     """ValueError on settings that cannot make a search."""
-    check_speeds(speed_values(cfg.speed_min, cfg.speed_max, cfg.speed_step).tolist(), allowed)
+    speeds = speed_values(cfg.speed_min, cfg.speed_max, cfg.speed_step)
+    check_speeds(speeds.tolist(), allowed)
+    if len(speeds) > MAX_SPEEDS:
+        raise ValueError(
+            f"SearchConfig.speed_step={cfg.speed_step}: {len(speeds)} speeds from "
+            f"{cfg.speed_min} to {cfg.speed_max} m/s, more than {MAX_SPEEDS} (a larger step)"
+        )
     for name in ("ratio_points", "freq_points"):
         if not 1 <= getattr(cfg, name) <= 101:
             raise ValueError(f"SearchConfig.{name}={getattr(cfg, name)}: allowed range [1, 101]")

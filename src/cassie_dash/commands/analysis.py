@@ -276,6 +276,9 @@ def curves_main(argv: list[str], prog: str = "cassie-dash curves") -> int:
         for flag, v in (("--bin", args.bin), ("--x-max", args.x_max)):
             if v is not None and not 0 < v < math.inf:  # also NaN
                 raise ValueError(f"{flag} {v}: must be a finite number > 0")
+        bad = [m for m in args.marks if not math.isfinite(m)]
+        if bad:
+            raise ValueError(f"--marks {bad[0]}: must be a finite x value")
         check_out(args.out, "file")
         curves = [load_curve(path, name) for name, path in map(run_spec, args.runs)]
         curves_figure(args.out, curves, args.cols, args.x, args.bin, args.x_max)
