@@ -105,6 +105,12 @@ def test_the_table_matches_a_plain_recomputation(monkeypatch) -> None:
             assert r.clock_chance == pytest.approx(sum(chance) / len(chance), abs=1e-6)
         else:
             assert math.isnan(r.clock_agreement) and math.isnan(r.clock_chance)
+        ys = [abs(float(tr.base_pos[-1, w, 1])) for w in range(i * episodes, (i + 1) * episodes)]
+        ys = [y for y, f in zip(ys, fell, strict=True) if not f]  # a fallen robot's y: no drift
+        if ys:
+            assert r.lateral_drift == pytest.approx(sum(ys) / len(ys), abs=1e-6)
+        else:
+            assert math.isnan(r.lateral_drift)
     seen["fell"] = tr.fell.tolist()
     assert any(seen["fell"]) and not all(seen["fell"])  # both kinds of world were measured
 

@@ -43,7 +43,8 @@ class SpeedResult:
     """Cost of transport of the worlds that did not fall (NaN at under 0.5 m covered, e.g. at
     0 m/s: `rollout.cost_of_transport`)."""
     lateral_drift: float
-    """Mean |y| at the end [m]."""
+    """Mean |y| at the end of the worlds that did not fall [m] (NaN if all fell): where a
+    fallen robot lies says nothing of how straight the others ran."""
     clock_agreement: float
     """Fraction of feet and alive steps after the settle where a foot's contact matches the
     clock's stance (NaN if every world fell before the settle)."""
@@ -170,7 +171,9 @@ def run_evaluation(
                 error=abs(mean_speed - v),
                 fell_fraction=float(tr.fell[sl].float().mean()),
                 cot=float(cot[sl][ok].nanmean()) if ok.any() else float("nan"),
-                lateral_drift=float(tr.base_pos[-1, sl, 1].abs().mean()),
+                lateral_drift=float(tr.base_pos[-1, sl, 1][ok].abs().mean())
+                if ok.any()
+                else float("nan"),
                 clock_agreement=float(agree[sl].nanmean()),
                 clock_chance=float(chance[sl].nanmean()),
             )
