@@ -232,7 +232,7 @@ class FakeRay:
     """Just enough of Ray for `--ray-address`: tasks run at once, here, in order."""
 
     def __init__(self) -> None:
-        self.started, self.cpus = False, []
+        self.started, self.cpus, self.submitted = False, [], []
 
     def is_initialized(self) -> bool:
         return self.started
@@ -242,11 +242,13 @@ class FakeRay:
 
     def remote(self, num_cpus: int):
         self.cpus.append(num_cpus)
+        submitted = self.submitted
 
         def wrap(fn):
             class Remote:
                 @staticmethod
                 def remote(*args, **kwargs):
+                    submitted.append(kwargs)
                     return _Ref(
                         fn(*(a.value if isinstance(a, _Ref) else a for a in args), **kwargs)
                     )
@@ -495,3 +497,30 @@ def test_an_interrupted_search_resumes_from_its_finished_chunks(tmp_path, monkey
     calls[:] = [0, 0, 0]  # no more interruptions
     S.run_search(FakePolicy(), cfg, out, progress=False, fitted_on=who | {"weights": "w2"})
     assert len(calls) == 3 + 4  # every chunk again
+
+
+def test_a_search_resumed_on_ray_runs_only_the_rest(tmp_path, monkeypatch) -> None:
+    """The chunks left by an interruption go to Ray; the finished ones come from the folder."""
+    import cassie_dash.analysis.search as S
+
+    cfg = SearchConfig.quick(max_worlds=5, threads=1)
+    who = {"path": "p.pt", "sha256": "a", "weights": "w1"}
+    S.run_search(FakePolicy(), cfg, tmp_path / "ref", progress=False, fitted_on=who)
+    real, sizes = S.chunk_costs, []
+
+    def stop_at_third(*a, **kw):
+        sizes.append(len(kw["speed"]))
+        if len(sizes) == 3:
+            raise KeyboardInterrupt
+        return real(*a, **kw)
+
+    monkeypatch.setattr(S, "chunk_costs", stop_at_third)
+    out = tmp_path / "run"
+    with pytest.raises(KeyboardInterrupt):
+        S.run_search(FakePolicy(), cfg, out, progress=False, fitted_on=who)
+    monkeypatch.setattr(S, "chunk_costs", real)
+    fake = FakeRay()
+    monkeypatch.setitem(sys.modules, "ray", fake)
+    S.run_search(FakePolicy(), cfg, out, progress=False, ray_address="local", fitted_on=who)
+    assert fake.cpus == [1] and len(fake.submitted) == 2  # the third and fourth chunks
+    assert _read(out / "grid.csv") == _read(tmp_path / "ref" / "grid.csv")
