@@ -462,65 +462,59 @@ def test_a_grid_wider_than_the_policys_training_is_said() -> None:
     assert wider_than_trained(FakePolicy(), SearchConfig()) == []  # nothing recorded
 
 
-def test_an_interrupted_search_resumes_from_its_finished_chunks(tmp_path, monkeypatch) -> None:
-    """Chunks finished before an interruption are kept (keyed by policy and config) and not run
-    again; the resumed search's grid equals an uninterrupted one's; the chunk folder goes once
-    the outputs are written; another policy's chunks are not taken."""
+RESUME_CFG = SearchConfig.quick(max_worlds=5, threads=1)  # 18 combinations in 4 chunks
+WHO = {"path": "p.pt", "sha256": "a", "weights": "w1"}  # what a policy file would record
+
+
+def _interrupted_search(tmp_path, monkeypatch) -> tuple[object, list[int]]:
+    """A reference search in tmp/ref, then one in tmp/run stopped during its third chunk (the
+    user's Ctrl-C); returns the search module, with `chunk_costs` counting the chunks it runs
+    (sizes) and interrupting whenever it reaches the third call of its list."""
     import cassie_dash.analysis.search as S
 
-    cfg = SearchConfig.quick(max_worlds=5, threads=1)  # 18 combinations in 4 chunks
-    who = {"path": "p.pt", "sha256": "a", "weights": "w1"}
-    S.run_search(FakePolicy(), cfg, tmp_path / "ref", progress=False, fitted_on=who)
+    S.run_search(FakePolicy(), RESUME_CFG, tmp_path / "ref", progress=False, fitted_on=WHO)
     real, calls = S.chunk_costs, []
 
     def flaky(*a, **kw):
         calls.append(len(kw["speed"]))
         if len(calls) == 3:
-            raise KeyboardInterrupt  # the user stops the search during the third chunk
+            raise KeyboardInterrupt
         return real(*a, **kw)
 
     monkeypatch.setattr(S, "chunk_costs", flaky)
-    out = tmp_path / "run"
     with pytest.raises(KeyboardInterrupt):
-        S.run_search(FakePolicy(), cfg, out, progress=False, fitted_on=who)
-    assert len(list((out / ".search_chunks").glob("*.npz"))) == 2
+        S.run_search(FakePolicy(), RESUME_CFG, tmp_path / "run", progress=False, fitted_on=WHO)
+    assert len(list((tmp_path / "run" / ".search_chunks").glob("*.npz"))) == 2
+    return S, calls
+
+
+def test_an_interrupted_search_resumes_from_its_finished_chunks(tmp_path, monkeypatch) -> None:
+    """Chunks finished before an interruption are kept (keyed by policy and config) and not run
+    again; the resumed search's grid equals an uninterrupted one's; the chunk folder goes once
+    the outputs are written; another policy's chunks are not taken."""
+    S, calls = _interrupted_search(tmp_path, monkeypatch)
+    out = tmp_path / "run"
     calls.clear()
-    S.run_search(FakePolicy(), cfg, out, progress=False, fitted_on=who)
+    S.run_search(FakePolicy(), RESUME_CFG, out, progress=False, fitted_on=WHO)
     assert calls == [5, 3]  # only the chunks the interruption left
     assert _read(out / "grid.csv") == _read(tmp_path / "ref" / "grid.csv")
     assert not (out / ".search_chunks").exists()
     # another policy's chunk files are ignored (and replaced)
     calls.clear()
     with pytest.raises(KeyboardInterrupt):
-        S.run_search(FakePolicy(), cfg, out, progress=False, fitted_on=who)
-    assert len(list((out / ".search_chunks").glob("*.npz"))) == 2
+        S.run_search(FakePolicy(), RESUME_CFG, out, progress=False, fitted_on=WHO)
     calls[:] = [0, 0, 0]  # no more interruptions
-    S.run_search(FakePolicy(), cfg, out, progress=False, fitted_on=who | {"weights": "w2"})
+    S.run_search(FakePolicy(), RESUME_CFG, out, progress=False, fitted_on=WHO | {"weights": "w2"})
     assert len(calls) == 3 + 4  # every chunk again
 
 
 def test_a_search_resumed_on_ray_runs_only_the_rest(tmp_path, monkeypatch) -> None:
     """The chunks left by an interruption go to Ray; the finished ones come from the folder."""
-    import cassie_dash.analysis.search as S
-
-    cfg = SearchConfig.quick(max_worlds=5, threads=1)
-    who = {"path": "p.pt", "sha256": "a", "weights": "w1"}
-    S.run_search(FakePolicy(), cfg, tmp_path / "ref", progress=False, fitted_on=who)
-    real, sizes = S.chunk_costs, []
-
-    def stop_at_third(*a, **kw):
-        sizes.append(len(kw["speed"]))
-        if len(sizes) == 3:
-            raise KeyboardInterrupt
-        return real(*a, **kw)
-
-    monkeypatch.setattr(S, "chunk_costs", stop_at_third)
-    out = tmp_path / "run"
-    with pytest.raises(KeyboardInterrupt):
-        S.run_search(FakePolicy(), cfg, out, progress=False, fitted_on=who)
-    monkeypatch.setattr(S, "chunk_costs", real)
+    S, calls = _interrupted_search(tmp_path, monkeypatch)
+    calls[:] = [0, 0, 0]  # no more interruptions
     fake = FakeRay()
     monkeypatch.setitem(sys.modules, "ray", fake)
-    S.run_search(FakePolicy(), cfg, out, progress=False, ray_address="local", fitted_on=who)
+    out = tmp_path / "run"
+    S.run_search(FakePolicy(), RESUME_CFG, out, progress=False, ray_address="local", fitted_on=WHO)
     assert fake.cpus == [1] and len(fake.submitted) == 2  # the third and fourth chunks
     assert _read(out / "grid.csv") == _read(tmp_path / "ref" / "grid.csv")
