@@ -450,3 +450,16 @@ def test_best_speed_reads_a_shipped_evaluation(tmp_path) -> None:
     (tmp_path / "meta.json").write_text(json.dumps({"eval": {"speeds": rows[:1]}}))
     with pytest.raises(ValueError, match="holds no speed > 0 within 0.2 m/s"):
         best_speed(str(tmp_path))
+
+
+def test_a_dash_flag_is_refused_only_beside_the_study_that_drops_it() -> None:
+    """Without a study, `--speed` and `--stop` at any value are the dash's own settings."""
+    from dataclasses import replace
+
+    from cassie_dash.commands.dash import DashArgs, _refuse_unused
+
+    args = DashArgs()
+    cfg = replace(args.dash, speed=5.0, stop="apex-neg")
+    _refuse_unused(args, cfg, ["--speed", "5", "--stop", "apex-neg"])  # a plain dash: no error
+    with pytest.raises(ValueError, match="--speed 5 with --study-speed"):
+        _refuse_unused(replace(args, study_speed=(3.0,)), cfg, ["--speed", "5"])

@@ -115,7 +115,7 @@ def _dash(args: DashArgs, argv: list[str] = ()) -> int:
     if args.study_speed and args.best_speed:
         raise ValueError("--best-speed with --study-speed: the study sets its speeds; choose one")
     if args.best_speed:
-        if _given(argv, "--speed", cfg.speed != DashConfig().speed):
+        if flag_given(argv, "--speed") or cfg.speed != DashConfig().speed:
             raise ValueError(f"--best-speed with --speed {cfg.speed}: choose one")
         cfg = replace(cfg, speed=best_speed(args.run_policy))
         print(f"best speed held by {args.run_policy}: {cfg.speed} m/s")
@@ -180,12 +180,6 @@ def _dash(args: DashArgs, argv: list[str] = ()) -> int:
     return 0
 
 
-def _given(argv: list[str], flag: str, differs: bool) -> bool:
-    """Whether `flag` was given: on the command line (even at its default value) or, without
-    an argv, a value other than the default."""
-    return flag_given(argv, flag) or differs
-
-
 def _refuse_unused(args: DashArgs, cfg: DashConfig, argv: list[str] = ()) -> None:
     """A flag the study would drop without a word is an error instead (given at its default
     value too: `--speed 4` is dropped as `--speed 3` would be)."""
@@ -193,9 +187,9 @@ def _refuse_unused(args: DashArgs, cfg: DashConfig, argv: list[str] = ()) -> Non
     if len(set(speeds)) != len(speeds):
         given = " ".join(f"{v:g}" for v in speeds)
         raise ValueError(f"--study-speed {given}: a speed given twice; give each once")
-    if speeds and _given(argv, "--speed", cfg.speed != DashConfig().speed):
+    if speeds and (flag_given(argv, "--speed") or cfg.speed != DashConfig().speed):
         raise ValueError(f"--speed {cfg.speed:g} with --study-speed: the study sets its speeds")
-    if args.study_stop and _given(argv, "--stop", cfg.stop != DashConfig().stop):
+    if args.study_stop and (flag_given(argv, "--stop") or cfg.stop != DashConfig().stop):
         raise ValueError(f"--stop {cfg.stop} with --study-stop: the study runs every strategy")
 
 
