@@ -17,6 +17,7 @@ from cassie_dash.tasks import registry
 from cassie_dash.tasks.env import NoiseConfig
 from cassie_dash.tasks.manager import RewardManager, TermWeight
 from cassie_dash.tasks.run import RunTask, RunTaskConfig
+from cassie_dash.tasks.stand import StandTask, StandTaskConfig
 from cassie_dash.tasks.terms import observations as O
 from cassie_dash.tasks.terms import rewards as R
 
@@ -121,6 +122,7 @@ def test_bad_config_values() -> None:
             RunTaskConfig(**{name: bad})
     with pytest.raises(ValueError, match="unknown reward term"):
         RunTask(RunTaskConfig(num_envs=1, nthread=1, weights={"speed": TermWeight(1.0, 1.0)}))
+
     # each refusal names the value and its allowed range; NaN is refused everywhere
     with pytest.raises(ValueError, match=r"ratio_offset=5.0: allowed range \[0, 2\]"):
         RunTaskConfig(ratio_offset=5.0)
@@ -131,6 +133,18 @@ def test_bad_config_values() -> None:
             RunTaskConfig(kappa=bad)
     with pytest.raises(ValueError, match=r"noise.gyro=nan: allowed range \[0.0, 10.0\]"):
         RunTaskConfig(noise=NoiseConfig(gyro=float("nan")))  # would zero the actor's gyro
+
+
+@pytest.mark.parametrize(("task", "cfg"), [(RunTask, RunTaskConfig), (StandTask, StandTaskConfig)])
+def test_unknown_reward_terms_are_refused_before_a_simulator_is_built(
+    task: type, cfg: type, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def no_sim(*args: object) -> None:
+        raise AssertionError("a simulator was built for weights that are refused")
+
+    monkeypatch.setattr("cassie_dash.sim.cpu.CpuSim", no_sim)
+    with pytest.raises(ValueError, match=r"unknown reward term\(s\) \['speed'\]"):
+        task(cfg(num_envs=1, nthread=1, weights={"speed": TermWeight(1.0, 1.0)}))
 
 
 def test_actions_of_the_wrong_shape_are_refused_before_anything_moves() -> None:

@@ -127,6 +127,8 @@ class CassieEnv:
 
     def __init__(self, cfg: EnvConfig, sim: SimBackend | None = None):
         self.cfg = cfg
+        # The weights' term names are the task's: checked before a simulator is built for them.
+        self.manager = RewardManager(self.reward_terms(), self.reward_weights())
         if sim is None:
             from cassie_dash.sim.cpu import CpuSim
 
@@ -152,7 +154,6 @@ class CassieEnv:
         self.encoder_offset = torch.zeros(n, 10, device=dev)
         self.heading = torch.zeros(n, device=dev)
         self.ep_return = torch.zeros(n, device=dev)
-        self.manager = RewardManager(self.reward_terms(), self.reward_weights())
         self._nbody, self._nv = sim_sizes(sim)
         self.params = sample_params(
             RandomizationConfig(enabled=False), n, self._nbody, self._nv, self.gen
