@@ -2,7 +2,8 @@
 
 Every field is validated on construction, so a bad value fails with its name and allowed range
 before any world is built; the reward weights' term names, which the task defines, are checked
-when the task builds its reward manager, before its simulator. The task itself is `cassie_dash.tasks.run.RunTask`.
+when the task builds its reward manager, before its simulator. The task itself is
+`cassie_dash.tasks.run.RunTask`.
 """
 
 from __future__ import annotations
