@@ -100,6 +100,8 @@ def test_a_run_folder_with_an_equals_sign_is_a_path(tmp_path: Path, capsys) -> N
         (["--x-max", "inf"], "--x-max inf: must be a finite number > 0"),
         (["--bin", "inf"], "--bin inf: must be a finite number > 0"),
         (["--marks", "1", "nan"], "--marks nan: must be a finite x value"),
+        (["--marks", "inf"], "--marks inf: must be a finite x value"),
+        (["--x-max", "nan"], "--x-max nan: must be a finite number > 0"),
     ],
 )
 def test_curves_command_names_bad_input(tmp_path: Path, capsys, extra, message) -> None:
@@ -127,9 +129,13 @@ def test_a_run_within_one_bin_is_drawn_as_a_dot(tmp_path: Path, monkeypatch) -> 
     import cassie_dash.analysis.curves as C
 
     drawn = {}
-    monkeypatch.setattr(C, "save_figure", lambda fig, path: drawn.setdefault("fig", fig))
+    monkeypatch.setattr(C, "save_figure", lambda fig, path: drawn.update(fig=fig))
     long, short = (load_curve(a_run(tmp_path / k, n=n)) for k, n in (("long", 40), ("short", 2)))
     C.curves_figure(tmp_path / "c.png", [long, short], ["fall_rate"], width=0.5)
     lines = {ln.get_label(): ln for ln in drawn["fig"].axes[0].get_lines()}
     assert len(lines["short"].get_xdata()) == 1 and lines["short"].get_marker() == "o"
     assert lines["long"].get_marker() in ("", "None")
+    # a long run cut by x_max to its first bin is a dot too
+    C.curves_figure(tmp_path / "c.png", [long], ["fall_rate"], width=0.5, x_max=0.5)
+    (cut,) = drawn["fig"].axes[0].get_lines()
+    assert len(cut.get_xdata()) == 1 and cut.get_marker() == "o"

@@ -212,6 +212,10 @@ def test_crossings_need_loaded_feet_and_the_clock_fallback_uses_the_swing_window
         ({"start_phase": None}, "start_phase"),
         ({"n_swings": 5}, "n_swings"),
         ({"stop_freq": 2.5, "stop_ratio": 1.5}, r"stop_ratio=1.5: allowed range \[0.05, 0.95\]"),
+        ({"stop_freq": 2.5, "stop_ratio": math.nan}, r"stop_ratio=nan: allowed range"),
+        ({"apex_phase": [0.8, 0.8, 0.8]}, "want 2 values"),  # not cut to two
+        ({"meta": "x"}, "meta"),
+        ({"format": "cassie_dash.phases/2"}, "not a phases file"),  # another format's fields
     ],
 )
 def test_a_malformed_phases_file_is_an_error_naming_it(tmp_path, fields, match) -> None:
@@ -228,3 +232,21 @@ def test_a_malformed_phases_file_is_an_error_naming_it(tmp_path, fields, match) 
     assert str(path) in str(err.value)
     with pytest.raises(ValueError, match=r"stop_ratio=0.0: allowed range \[0.05, 0.95\]"):
         GaitPhases(start_phase=0.1, apex_phase=(0.8, 0.8), stop_freq=2.5, stop_ratio=0.0)
+
+
+def test_a_phases_file_without_its_phases_or_a_folder_is_named(tmp_path) -> None:
+    """A file without an apex phase names the field (not a TypeError); a folder given for the
+    file says so; the stop ratio may be anywhere in the clock's range, its ends included."""
+    import json
+
+    from cassie_dash.gait.schedule import RATIO_RANGE
+
+    path = tmp_path / "phases.json"
+    path.write_text(json.dumps({"format": "cassie_dash.phases/1", "start_phase": 0.1}))
+    with pytest.raises(ValueError, match=f"{path}: missing field 'apex_phase'"):
+        GaitPhases.load(path)
+    with pytest.raises(FileNotFoundError, match="is a folder: give its phases JSON file"):
+        GaitPhases.load(tmp_path)
+    for ratio in RATIO_RANGE:
+        ph = GaitPhases(start_phase=0.1, apex_phase=(0.8, 0.8), stop_freq=2.5, stop_ratio=ratio)
+        assert ph.stop_ratio == ratio

@@ -151,6 +151,19 @@ def test_crossing_times_match_a_plain_loop() -> None:
                 assert float(got[n, j]) == pytest.approx(want, abs=1e-4), (n, j)
 
 
+def test_the_records_at_the_start_and_at_the_failure_count() -> None:
+    """t0's own record may begin a mark's interpolation (world 0 crosses 1 m on the first step
+    after its start), and t_end is the last record that counts (world 1 reaches 1 m on it, 2 m
+    after it)."""
+    time = torch.tensor([0.1, 0.2, 0.3, 0.4], dtype=torch.float64)
+    x = torch.tensor([0.0, 0.5, 1.5, 2.5], dtype=torch.float64)[:, None].expand(4, 2)
+    t0 = torch.tensor([0.2, 0.1], dtype=torch.float64)
+    t_end = torch.tensor([float("nan"), 0.3], dtype=torch.float64)
+    got = crossing_times(time, x, t0, [1.0, 2.0], t_end)
+    assert got[0].tolist() == pytest.approx([0.05, 0.15])  # 1 m at 0.25 s, 2 m at 0.35 s
+    assert float(got[1, 0]) == pytest.approx(0.15) and math.isnan(float(got[1, 1]))
+
+
 def test_a_failed_trial_has_no_splits_after_its_failure() -> None:
     """World 1 (0.3 m/s) times out at 2 s of race and steps on: no mark it passes afterwards
     is a split, though world 0's race is untouched."""
@@ -238,6 +251,23 @@ def test_cruise_speed_is_the_second_halfs_and_the_start_loss_the_rest() -> None:
     assert float(sp.cruise_speed[0]) == pytest.approx(4.0, abs=1e-6)
     assert float(sp.start_loss[0]) == pytest.approx(race - 100.2 / 4.0, abs=1e-6)
     assert float(sp.times[0, 1]) == pytest.approx((20.0 - x0) / 2.0, abs=1e-6)  # the 20 m mark
+
+
+def test_the_start_loss_counts_the_course_from_where_the_pelvis_was_at_the_signal() -> None:
+    """The pelvis creeps from -0.5 m to -0.2 m while standing, then runs at 4 m/s from the
+    signal (t = 1 s, a record): a flying start, no loss, counted from x = -0.2 m at the signal,
+    not from the first record nor the one before the signal."""
+    from types import SimpleNamespace
+
+    from cassie_dash.dash.splits import dash_splits
+
+    dt, t0 = 0.025, 1.0
+    time = torch.arange(1, 2001, dtype=torch.float64) * dt
+    creep = -0.5 + 0.3 * (time - dt) / (t0 - dt)
+    x = torch.where(time < t0 - 1e-9, creep, -0.2 + 4.0 * (time - t0))
+    sp = dash_splits(SimpleNamespace(time=time, x=x[:, None]), torch.tensor([t0]), 100.0)
+    assert float(sp.times[0, -1]) == pytest.approx(100.2 / 4.0, abs=1e-6)
+    assert float(sp.start_loss[0]) == pytest.approx(0.0, abs=1e-6)
 
 
 def test_stop_study_rows_count_finishes_and_failures_after_the_line(monkeypatch) -> None:

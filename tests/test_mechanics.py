@@ -216,6 +216,23 @@ def test_mechanics_bad_schedule_exits_2(tmp_path, capsys, monkeypatch) -> None:
     assert "exists and is not a folder" in capsys.readouterr().err
 
 
+def test_a_top5_table_keeps_other_columns_and_names_a_bad_cell(tmp_path) -> None:
+    """Columns the study does not need may be text (kept as text); a needed column names its
+    first bad cell, wherever it is; a missing one is named."""
+    from cassie_dash.analysis.figures import read_table
+
+    need, path = ("speed", "ratio", "freq"), tmp_path / "top5.csv"
+    path.write_text("speed,ratio,freq,note\n2,0.5,1.5,best\n3,0.5,1.6,\n")
+    t = read_table(path, need)
+    assert t["freq"].tolist() == [1.5, 1.6] and t["note"].tolist() == ["best", ""]
+    path.write_text("speed,ratio,freq\n2,0.5,1.5\n3,0.5,fast\n")
+    with pytest.raises(ValueError, match="column 'freq' must be numbers, got 'fast'"):
+        read_table(path, need)
+    path.write_text("speed,ratio\n2,0.5\n")
+    with pytest.raises(ValueError, match=r"missing \['freq'\]"):
+        read_table(path, need)
+
+
 def test_the_policy_acts_at_40_hz_while_forces_are_recorded_hold_times_faster() -> None:
     from cassie_dash.analysis.mechanics import HoldPolicy
 

@@ -466,6 +466,11 @@ RESUME_CFG = SearchConfig.quick(max_worlds=5, threads=1)  # 18 combinations in 4
 WHO = {"path": "p.pt", "sha256": "a", "weights": "w1"}  # what a policy file would record
 
 
+class Interrupt(BaseException):
+    """The user's Ctrl-C as the search sees it (not a KeyboardInterrupt, which would stop
+    pytest itself if a resume that should not reach it did)."""
+
+
 def _interrupted_search(tmp_path, monkeypatch) -> tuple[object, list[int]]:
     """A reference search in tmp/ref, then one in tmp/run stopped during its third chunk (the
     user's Ctrl-C); returns the search module, with `chunk_costs` counting the chunks it runs
@@ -478,11 +483,11 @@ def _interrupted_search(tmp_path, monkeypatch) -> tuple[object, list[int]]:
     def flaky(*a, **kw):
         calls.append(len(kw["speed"]))
         if len(calls) == 3:
-            raise KeyboardInterrupt
+            raise Interrupt
         return real(*a, **kw)
 
     monkeypatch.setattr(S, "chunk_costs", flaky)
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(Interrupt):
         S.run_search(FakePolicy(), RESUME_CFG, tmp_path / "run", progress=False, fitted_on=WHO)
     assert len(list((tmp_path / "run" / ".search_chunks").glob("*.npz"))) == 2
     return S, calls
@@ -501,7 +506,7 @@ def test_an_interrupted_search_resumes_from_its_finished_chunks(tmp_path, monkey
     assert not (out / ".search_chunks").exists()
     # another policy's chunk files are ignored (and replaced)
     calls.clear()
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(Interrupt):
         S.run_search(FakePolicy(), RESUME_CFG, out, progress=False, fitted_on=WHO)
     calls[:] = [0, 0, 0]  # no more interruptions
     S.run_search(FakePolicy(), RESUME_CFG, out, progress=False, fitted_on=WHO | {"weights": "w2"})
@@ -518,3 +523,53 @@ def test_a_search_resumed_on_ray_runs_only_the_rest(tmp_path, monkeypatch) -> No
     S.run_search(FakePolicy(), RESUME_CFG, out, progress=False, ray_address="local", fitted_on=WHO)
     assert fake.cpus == [1] and len(fake.submitted) == 2  # the third and fourth chunks
     assert _read(out / "grid.csv") == _read(tmp_path / "ref" / "grid.csv")
+
+
+def test_a_search_resumes_only_its_own_studys_chunks(tmp_path, monkeypatch) -> None:
+    """The chunk key holds what made the chunks (the config but its threads, the MuJoCo
+    version, the cost format): a resume that changed any of them runs every chunk again."""
+    import shutil
+    from dataclasses import replace
+
+    import mujoco
+
+    S, calls = _interrupted_search(tmp_path, monkeypatch)
+    chunks = tmp_path / "run" / ".search_chunks"
+    shutil.copytree(chunks, tmp_path / "kept")
+
+    def resume(cfg=RESUME_CFG) -> int:  # chunks run by a resume of the interrupted search
+        shutil.rmtree(chunks, ignore_errors=True)
+        shutil.copytree(tmp_path / "kept", chunks)
+        calls[:] = [0, 0, 0]  # no more interruptions
+        S.run_search(FakePolicy(), cfg, tmp_path / "run", progress=False, fitted_on=WHO)
+        return len(calls) - 3
+
+    assert resume(replace(RESUME_CFG, threads=2)) == 2  # the same costs with more CPUs
+    assert resume(replace(RESUME_CFG, window=RESUME_CFG.window + 1)) == 4  # other costs
+    with monkeypatch.context() as m:
+        m.setattr(mujoco, "__version__", "0.0.0")  # another simulator
+        assert resume() == 4
+    with monkeypatch.context() as m:
+        m.setattr(S, "CHUNK_FORMAT", S.CHUNK_FORMAT + "-next")  # costs that mean otherwise
+        assert resume() == 4
+
+
+def test_a_chunk_file_is_taken_only_for_its_own_combinations(tmp_path) -> None:
+    """A chunk's key also covers its inputs (other combinations are another chunk); an
+    unreadable file is run again, not an error; the key's column is not a result's."""
+    from cassie_dash.analysis.chunk_cache import KEY_FIELD, ChunkCache
+
+    job = {"speed": np.array([2.0, 2.0]), "ratio": np.array([0.5, 0.6]), "freq": np.ones(2)}
+    cache = ChunkCache(tmp_path / "c", "study")
+    cache.save(0, job, {"cost": np.array([1.0, 2.0])})
+    assert cache.load(0, job)["cost"].tolist() == [1.0, 2.0]
+    assert ChunkCache(tmp_path / "c", "other study").load(0, job) is None
+    assert cache.load(0, job | {"ratio": np.array([0.5, 0.7])}) is None
+    assert cache.load(1, job) is None  # nothing saved there
+    path = tmp_path / "c" / "chunk00000.npz"
+    whole = path.read_bytes()
+    for broken in (b"not an npz", whole[: len(whole) // 2], b""):  # garbage, truncated, empty
+        path.write_bytes(broken)
+        assert cache.load(0, job) is None
+    with pytest.raises(ValueError, match="reserved"):
+        cache.save(0, job, {KEY_FIELD: np.zeros(2)})

@@ -14,6 +14,7 @@ from __future__ import annotations
 import hashlib
 import json
 import shutil
+import zipfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -62,7 +63,7 @@ class ChunkCache:
                 if KEY_FIELD not in z.files or str(z[KEY_FIELD]) != self._chunk_key(job):
                     return None
                 return {k: z[k] for k in z.files if k != KEY_FIELD}
-        except (OSError, ValueError):  # unreadable: run the chunk again
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile):  # unreadable: run it again
             return None
 
     def save(self, i: int, job: Mapping[str, Any], result: Mapping[str, np.ndarray]) -> None:
