@@ -77,6 +77,11 @@ def test_two_flight_phases_when_ratio_above_half() -> None:
     assert abs(float(both.float().mean()) - 2 * (0.7 - 0.5)) < 0.01
 
 
+def test_the_right_foot_runs_half_a_cycle_behind_the_left() -> None:
+    feet = clock.foot_phases(torch.tensor([0.1, 0.7, 0.5]))
+    assert torch.allclose(feet, torch.tensor([[0.1, 0.6], [0.7, 0.2], [0.5, 0.0]]), atol=1e-6)
+
+
 def test_advance_wraps() -> None:
     p = clock.advance(torch.tensor([0.95]), torch.tensor([2.0]), 0.05)
     assert torch.allclose(p, torch.tensor([0.05]), atol=1e-6)

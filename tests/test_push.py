@@ -46,6 +46,25 @@ def test_pusher_countdown_matches_a_plain_loop() -> None:
             assert (kick[1].abs() <= cfg.speed).all()
 
 
+def test_a_disabled_pusher_draws_no_random_numbers() -> None:
+    """Off, the pusher neither kicks nor draws from the env's generator (an unpushed run's
+    random streams stay as they were)."""
+    g = torch.Generator().manual_seed(0)
+    before = g.get_state()
+    p = Pusher(PushConfig(), 4, 0.025, g)
+    p.reset(torch.arange(4))
+    assert all(p.step() is None for _ in range(5))
+    assert torch.equal(g.get_state(), before)
+
+
+def test_a_fixed_interval_kicks_every_that_many_policy_steps() -> None:
+    """0.25 s at 25 ms: a kick on steps 10, 20, 30 (the step the countdown runs out)."""
+    p = Pusher(PushConfig(speed=0.5, interval_s=(0.25, 0.25)), 2, 0.025, torch.Generator())
+    p.reset(torch.arange(2))
+    kicked = [k for k in range(1, 31) if p.step() is not None]
+    assert kicked == [10, 20, 30]
+
+
 def test_disabled_push_changes_nothing_and_enabled_push_kicks() -> None:
     def run(push: PushConfig) -> torch.Tensor:
         env = RunTask(RunTaskConfig(num_envs=4, nthread=1, seed=1, push=push))
@@ -60,7 +79,13 @@ def test_disabled_push_changes_nothing_and_enabled_push_kicks() -> None:
 
 
 @pytest.mark.parametrize(
-    ("kw", "match"), [({"speed": -0.1}, "speed=-0.1"), ({"interval_s": (0.0, 1.0)}, "interval_s")]
+    ("kw", "match"),
+    [
+        ({"speed": -0.1}, "speed=-0.1"),
+        ({"speed": 3.5}, "speed=3.5"),
+        ({"interval_s": (0.0, 1.0)}, "interval_s"),
+        ({"interval_s": (2.0, 1.0)}, "interval_s"),
+    ],
 )
 def test_bad_push_config_is_rejected(kw: dict, match: str) -> None:
     with pytest.raises(ValueError, match=match):

@@ -176,6 +176,11 @@ def test_command_sampling_bounds() -> None:
     assert (env.freq >= 0.5).all() and (env.freq <= 3.0).all()
     zero = (env.speed_cmd == 0).float().mean()  # zero_speed_prob 0.1 of 256 draws
     assert 0.03 < zero < 0.2
+    # ratio and freq are drawn independently within their box (not along its diagonal)
+    offsets = torch.stack([env.ratio - r0, env.freq - f0])
+    assert abs(float(torch.corrcoef(offsets)[0, 1])) < 0.25
+    # each reset starts its world at its own random clock phase
+    assert float(env.phase.min()) < 0.05 and float(env.phase.max()) > 0.95
 
 
 def test_slow_freq_shift_moves_only_slow_clocks() -> None:
@@ -195,6 +200,9 @@ def test_slow_freq_shift_moves_only_slow_clocks() -> None:
     assert ((env.freq[fast] - f0[fast]).abs() <= cfg.freq_offset + 1e-6).all()
     with pytest.raises(ValueError, match="slow_freq_shift=3"):
         RunTaskConfig(slow_freq_shift=3.0)
+    # a shift the other way is clipped at the lowest valid frequency (never 0 or backwards)
+    down = RunTask(replace(cfg, slow_freq_shift=-2.0))
+    assert float(down.freq.min()) == cfg.freq_range[0]
 
 
 @pytest.mark.parametrize("prob", [0.0, 1.0])
@@ -214,8 +222,15 @@ def test_stop_commands_take_the_stop_ranges() -> None:
     ratio0, _ = env.schedule(env.speed_cmd[stop])
     assert torch.allclose(env.ratio[stop], ratio0)  # the schedule's stepping-in-place ratio
     assert (env.freq[~stop] <= 1.875 + cfg.freq_offset + 1e-6).all()  # forward: the schedule's
+    rare = RunTask(replace(cfg, stop_prob=0.2))
+    assert 0.1 < float((rare.speed_cmd < 0).float().mean()) < 0.3
     base = RunTask(RunTaskConfig(num_envs=256, nthread=1, curriculum=False))
     assert (base.speed_cmd >= 0).all()  # stop_prob 0 (default): forward commands only
+    # a ramped stop command ramps down from the command being run, as a forward one does
+    ramped = RunTask(replace(cfg, num_envs=4, stop_prob=1.0, ramp_prob=1.0))
+    ramped.speed_cmd[:] = 1.0
+    ramped._sample(torch.arange(4))
+    assert (ramped.speed_target < 0).all() and (ramped.speed_cmd == 1.0).all()
     with pytest.raises(ValueError, match=r"stop_speed=\(-0.2, 0.5\)"):
         RunTaskConfig(stop_speed=(-0.2, 0.5))
     with pytest.raises(ValueError, match="stop_freq"):
@@ -305,13 +320,28 @@ def test_ramped_commands_move_linearly_to_their_target() -> None:
     start, target, steps = env.speed_cmd.clone(), env.speed_target.clone(), env.ramp_steps.clone()
     assert ((steps >= 0.5 / env.policy_dt - 1) & (steps <= 1.0 / env.policy_dt + 1)).all()
     zero = torch.zeros(6, 10)
-    for k in range(1, int(steps.max()) + 3):
-        env.step(zero)
-        for i in range(6):  # oracle: a plain linear ramp per world, held at the target
-            frac = min(k / float(steps[i]), 1.0)
-            want = float(start[i] + (target[i] - start[i]) * frac)
-            assert abs(float(env.speed_cmd[i]) - want) < 1e-4
+
+    def follows_the_ramp(start: torch.Tensor, target: torch.Tensor, steps: torch.Tensor) -> None:
+        for k in range(1, int(steps.max()) + 3):
+            env.step(zero)
+            for i in range(6):  # oracle: a plain linear ramp per world, held at the target
+                frac = min(k / float(steps[i]), 1.0)
+                want = float(start[i] + (target[i] - start[i]) * frac)
+                assert abs(float(env.speed_cmd[i]) - want) < 1e-4
+        assert torch.equal(env.speed_cmd, target)
+
+    follows_the_ramp(start, target, steps)
+    # a new command ramps from the one being run, down as well as up
+    env._sample(torch.arange(6))
     assert torch.equal(env.speed_cmd, target)
+    nxt = env.speed_target.clone()
+    assert (nxt < target).any() and (nxt > target).any()
+    follows_the_ramp(target, nxt, env.ramp_steps.clone())
+    # with ramp_prob < 1, the commands not ramped arrive at once
+    mixed = RunTask(replace(cfg, num_envs=64, ramp_prob=0.5))
+    jump = mixed.ramp_steps == 0
+    assert jump.any() and (~jump).any()
+    assert torch.equal(mixed.speed_cmd[jump], mixed.speed_target[jump])
     # no ramps: a new command arrives at once
     env2 = RunTask(replace(cfg, ramp_prob=0.0))
     env2._sample(torch.arange(6))
@@ -328,7 +358,8 @@ def test_reward_terms_on_constructed_states() -> None:
     free_swing = constructed_state(foot_force=(0.0, 0.0), swing=(1.0, 0.0))
     assert R.swing_force(loaded_swing, 0) > R.swing_force(free_swing, 0) == 0
     # the slow clock term is the full swing force at 0 m/s, half at v_gate / 2, none beyond
-    for cmd, frac in ((0.0, 1.0), (1.0, 0.5), (2.0, 0.0), (4.0, 0.0)):
+    # (a stop command's small backward speed pays the full force too: the gate stops at 1)
+    for cmd, frac in ((-0.2, 1.0), (0.0, 1.0), (1.0, 0.5), (2.0, 0.0), (4.0, 0.0)):
         st = constructed_state(foot_force=(300.0, 0.0), swing=(1.0, 0.0), cmd=cmd)
         assert float(R.slow_swing_force(st, 0, 2.0)) == pytest.approx(300.0 * frac)
     with pytest.raises(ValueError, match="slow_clock_speed=0"):
@@ -391,6 +422,34 @@ def test_manager_bounds_and_nan_guard() -> None:
     for bad in (TermWeight(float("nan"), 1.0), TermWeight(1.0, math.inf), TermWeight(-1.0, 1.0)):
         with pytest.raises(ValueError, match="reward term 'a': weight and scale must be finite"):
             RewardManager(terms, {"a": bad, "b": TermWeight(3.0, 1.0)})
+
+
+def test_manager_kernels_scales_and_per_term_logs_match_a_plain_formula() -> None:
+    """Oracle: reward = sum_i (w_i / sum w) exp(-s_i q_i) with each term's own scale; the log
+    holds each term's mean weighted kernel (they sum to the mean reward) and its mean raw cost
+    (a NaN cost logged as 0); a zero-weight term is not evaluated, logged nor counted."""
+    qa, qb = [0.0, 2.0, float("nan")], [1.0, 0.5, 3.0]
+    terms = {
+        "a": lambda s: torch.tensor(qa),
+        "b": lambda s: torch.tensor(qb),
+        "off": lambda s: torch.full((3,), float("nan")),  # weight 0: never reaches the reward
+    }
+    weights = {"a": TermWeight(1.0, 0.5), "b": TermWeight(3.0, 2.0), "off": TermWeight(0.0, 1.0)}
+    m = RewardManager(terms, weights)
+    r, log = m.compute(None)  # type: ignore[arg-type]
+    ka = [math.exp(-0.5 * q) if math.isfinite(q) else 0.0 for q in qa]
+    kb = [math.exp(-2.0 * q) for q in qb]
+    want = [0.25 * a + 0.75 * b for a, b in zip(ka, kb, strict=True)]
+    assert r.tolist() == pytest.approx(want, abs=1e-6)
+    assert m.names == ["a", "b"] and m.nonfinite_count == 1
+    assert sorted(log) == ["/cost/a", "/cost/b", "/reward/a", "/reward/b"]
+    assert float(log["/reward/a"]) == pytest.approx(0.25 * sum(ka) / 3, abs=1e-6)
+    assert float(log["/reward/b"]) == pytest.approx(0.75 * sum(kb) / 3, abs=1e-6)
+    assert float(log["/reward/a"] + log["/reward/b"]) == pytest.approx(float(r.mean()), abs=1e-6)
+    assert float(log["/cost/a"]) == pytest.approx(2.0 / 3, abs=1e-6)  # the NaN counted as 0
+    assert float(log["/cost/b"]) == pytest.approx(1.5, abs=1e-6)
+    with pytest.raises(ValueError, match="at least one term needs a positive weight"):
+        RewardManager(terms, {"a": TermWeight(0.0, 1.0), "b": TermWeight(0.0, 1.0)})
 
 
 def test_random_actions_with_randomization_no_nan() -> None:
@@ -581,10 +640,18 @@ def test_curriculum_promotes_on_good_top_speed_episodes_only() -> None:
         env._log_episode_end(ids, ran, {})
         calls += 1
     assert env.speed_max == 1.75 and calls >= 4  # one promotion, after sustained evidence
+    assert env.curriculum_score == 0.0  # the new level starts its evidence afresh
+    env._log_episode_end(ids, ran, {})
+    assert env.speed_max == 1.75
     state = env.task_state()
     env2 = RunTask(RunTaskConfig(num_envs=1, nthread=1))
     env2.load_task_state(state)
     assert env2.speed_max == 1.75
+    env2.load_task_state({"speed_max": 1.75, "curriculum_score": 0.5})  # the score comes back
+    assert env2.curriculum_score == 0.5
+    flat = RunTask(RunTaskConfig(num_envs=1, nthread=1, curriculum=False))
+    flat.load_task_state(state)  # no curriculum: the saved level does not narrow the range
+    assert flat.speed_max == 5.0
     # a higher configured start raises a resumed level (never lowers it)
     env3 = RunTask(RunTaskConfig(num_envs=1, nthread=1, curriculum_start=4.0))
     env3.load_task_state(state)
@@ -593,6 +660,60 @@ def test_curriculum_promotes_on_good_top_speed_episodes_only() -> None:
     env4 = RunTask(RunTaskConfig(num_envs=1, nthread=1, speed_range=(0.0, 1.6)))
     env4.load_task_state(state)
     assert env4.speed_max == 1.6
+
+
+def test_the_curriculum_score_is_a_running_mean_over_judged_episodes() -> None:
+    """Oracle: each judged top-band episode moves the score by s <- 0.95 s + 0.05 good, so a run
+    of good episodes gives 1 - 0.95^n, and the level rises when it first exceeds 0.8: on the
+    32nd (0.95^31 = 0.204, 0.95^32 = 0.194). The new level is capped at the range's top."""
+    env = RunTask(RunTaskConfig(num_envs=1, nthread=1, speed_range=(0.0, 1.6)))
+    one, ran = torch.arange(1), torch.ones(1, dtype=torch.bool)
+    env.speed_cmd[:] = env.speed_max
+    env.ep_settled_steps[:], env.ep_settled_err[:] = 100.0, 0.0  # good: tracked, ran the whole
+    for n in range(1, 32):
+        env._log_episode_end(one, ran, {})
+        assert env.curriculum_score == pytest.approx(1 - 0.95**n, abs=1e-6) and env.speed_max == 1.5
+    env._log_episode_end(one, ran, {})
+    assert env.speed_max == 1.6 and env.curriculum_score == 0.0  # 1.5 + 0.25, capped at 1.6
+    env.speed_cmd[:] = env.speed_max
+    for _ in range(40):
+        env._log_episode_end(one, ran, {})
+    assert env.speed_max == 1.6
+
+
+def test_top_band_episodes_that_fell_or_ran_pinned_commands_never_promote() -> None:
+    """A fall is not a good episode whatever its settled error (it is judged, as a failure),
+    and episodes on pinned commands (evaluation, search) leave the curriculum alone."""
+    env = RunTask(RunTaskConfig(num_envs=8, nthread=1))
+    ids = torch.arange(8)
+    env.speed_cmd[:] = env.speed_max
+    env.ep_settled_steps[:], env.ep_settled_err[:] = 100.0, 0.0  # perfect tracking
+    fell = torch.zeros(8, dtype=torch.bool)
+    for _ in range(50):
+        env._log_episode_end(ids, fell, {})
+    assert env.speed_max == 1.5 and env.curriculum_score == 0.0
+    env.set_commands(torch.full((8,), 1.5), torch.full((8,), 0.5), torch.full((8,), 1.5))
+    env.ep_settled_steps[:], env.ep_settled_err[:] = 100.0, 0.0
+    for _ in range(50):
+        env._log_episode_end(ids, ~fell, {})
+    assert env.speed_max == 1.5 and env.curriculum_score == 0.0
+
+
+def test_a_ramped_command_settles_from_its_arrival() -> None:
+    """The settle time that promotion waits for counts from the end of a command's ramp (a
+    plain count per world: steps k with k - ramp_steps >= settle_s / dt)."""
+    cfg = RunTaskConfig(num_envs=6, nthread=1, curriculum=False, resample_prob=0.0, ramp_prob=1.0,
+                        ramp_s=(0.25, 0.75), curriculum_settle_s=0.25)  # fmt: skip
+    env = RunTask(cfg)
+    env.auto_reset = False
+    env.reset()
+    settle, ramps = round(cfg.curriculum_settle_s / env.policy_dt), env.ramp_steps.tolist()
+    assert min(ramps) > 0 and len(set(ramps)) > 1
+    steps = int(max(ramps)) + settle + 3
+    for _ in range(steps):
+        env.step(torch.zeros(6, 10))
+    want = [float(max(steps - int(r) - settle + 1, 0)) for r in ramps]
+    assert env.ep_settled_steps.tolist() == want
 
 
 def test_each_randomization_draw_spans_its_own_range() -> None:
@@ -739,8 +860,8 @@ def test_curriculum_logs_why_promotion_waits() -> None:
     env.speed_cmd[:] = torch.tensor([1.9, 1.9, 1.9, 1.9, 0.5, 0.5])  # band: [1.25, 2.0]
     full = env.max_episode_length
     env.episode_length_buf[:] = torch.tensor([full, full, full - 10, 5, full, 5])
-    env.ep_settled_steps[:] = 100.0
-    env.ep_settled_err[:] = torch.tensor([10.0, 30.0, 50.0, 70.0, 90.0, 90.0])
+    env.ep_settled_steps[:] = torch.tensor([100.0] * 5 + [0.0])  # the last: none settled
+    env.ep_settled_err[:] = torch.tensor([10.0, 30.0, 50.0, 70.0, 90.0, 0.0])
     timed_out = env.episode_length_buf >= full
     timed_out[0] = False  # fell on the very last step: a fall, though it lasted full length
     log: dict = {}
@@ -748,7 +869,10 @@ def test_curriculum_logs_why_promotion_waits() -> None:
     # one value per judged episode (the trainer weighs each episode once)
     assert log["/metrics/curriculum_top_fell"].tolist() == [1.0, 0.0, 1.0, 1.0]
     assert log["/metrics/curriculum_top_error"].tolist() == pytest.approx([0.3])
-    assert log["/metrics/episode_settled_speed_error"].numel() == 6
+    # an episode without a settled step has no settled error (no 0 / 0 in the trainer's mean)
+    assert log["/metrics/episode_settled_speed_error"].tolist() == pytest.approx(
+        [0.1, 0.3, 0.5, 0.7, 0.9]
+    )
     log = {}
     env._log_episode_end(torch.tensor([3, 4]), timed_out[[3, 4]], log)  # a fall, a slow one
     assert log["/metrics/curriculum_top_fell"].tolist() == [1.0]
@@ -797,3 +921,10 @@ def test_an_episode_started_late_logs_its_speed_error_over_the_steps_it_ran() ->
     err = extras["log"]["/metrics/episode_speed_error"]
     # standing still at a 3 m/s command: every step misses by about 3 m/s
     assert err.shape == (2,) and bool(((err > 2.5) & (err < 3.5)).all()), err
+    # the next episode's mean is over its own steps (the reset restarts the counters)
+    env.episode_length_buf[:] = env.max_episode_length - 3
+    for _ in range(3):
+        _, _, dones, extras = env.step(torch.zeros(2, 10))
+    assert bool(dones.all())
+    err = extras["log"]["/metrics/episode_speed_error"]
+    assert bool(((err > 2.5) & (err < 3.5)).all()), err

@@ -141,6 +141,18 @@ def test_torque_is_the_mean_fraction_of_each_joints_limit() -> None:
     assert float(R.torque(state(torque=half))) == pytest.approx(0.5)
 
 
+def test_swing_force_and_stance_speed_take_the_whole_vector() -> None:
+    """A swinging foot's load counts its friction too, |f| over all three axes; a stance foot's
+    slide counts in every direction, sideways and vertical included."""
+    force = torch.zeros(1, 2, 3)
+    force[0, 0] = torch.tensor([30.0, -40.0, 0.0])  # |f| = 50 N, none of it vertical
+    st = state(foot_force=force, swing=torch.tensor([[1.0, 0.0]]))
+    assert float(R.swing_force(st, 0)) == pytest.approx(50.0)
+    vel = torch.zeros(1, 2, 3)
+    vel[0, 1] = torch.tensor([0.0, 0.3, -0.4])  # |v| = 0.5 m/s, none of it forward
+    assert float(R.stance_speed(state(foot_vel=vel), 1)) == pytest.approx(0.5)
+
+
 def test_swing_height_pays_only_a_swinging_foot_below_its_target() -> None:
     target = torch.tensor([0.2])
 
@@ -177,6 +189,8 @@ def test_stance_terms_read_the_feet_in_the_heading_frame() -> None:
     assert float(R.stance_width(square, 0.3)) == pytest.approx(0.0, abs=1e-6)
     assert float(R.stance_width(square, 0.2)) == pytest.approx(0.1, abs=1e-6)
     assert float(R.stance_x(square)) == pytest.approx(0.0, abs=1e-6)
+    crossed = state(foot_pos=feet_at((0.0, -0.1), (0.0, 0.1)))  # | |dy| - width |: the spacing
+    assert float(R.stance_width(crossed, 0.3)) == pytest.approx(0.1, abs=1e-6)
     h = 0.7
     c, s = math.cos(h), math.sin(h)
     turned = feet_at((-s * 0.15, c * 0.15), (s * 0.15, -c * 0.15))
@@ -203,10 +217,12 @@ def test_com_over_feet_feet_speed_and_contact() -> None:
 def test_terminations_on_constructed_states() -> None:
     low = state(base_pos=torch.tensor([[0.0, 0.0, 0.4]]))
     assert bool(T.too_low(low, 0.55)) and not bool(T.too_low(constructed_state(), 0.55))
-    for axis, angle, out in ((0, 0.6, True), (1, -0.6, True), (0, 0.2, False), (2, 2.5, False)):
+    tilts = ((0, 0.6, True), (0, -0.6, True), (1, 0.6, True), (1, -0.6, True), (0, 0.2, False))
+    for axis, angle, out in (*tilts, (1, -0.2, False), (2, 2.5, False)):
         st = state(base_quat=axis_quat(axis, angle))
         assert bool(T.tilted(st, 30.0)) is out  # 0.6 rad = 34 deg; a yaw is not a tilt
     assert bool(T.nonfoot_contact(state(nonfoot_contact=torch.tensor([True]))))
     assert not bool(T.nonfinite(constructed_state()))
     assert bool(T.nonfinite(state(diverged=torch.tensor([True]))))
     assert bool(T.nonfinite(state(base_pos=torch.tensor([[float("nan"), 0.0, 1.0]]))))
+    assert bool(T.nonfinite(state(base_pos=torch.tensor([[0.0, math.inf, 1.0]]))))
