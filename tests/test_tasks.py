@@ -122,7 +122,6 @@ def test_bad_config_values() -> None:
             RunTaskConfig(**{name: bad})
     with pytest.raises(ValueError, match="unknown reward term"):
         RunTask(RunTaskConfig(num_envs=1, nthread=1, weights={"speed": TermWeight(1.0, 1.0)}))
-
     # each refusal names the value and its allowed range; NaN is refused everywhere
     with pytest.raises(ValueError, match=r"ratio_offset=5.0: allowed range \[0, 2\]"):
         RunTaskConfig(ratio_offset=5.0)
@@ -702,8 +701,15 @@ def test_top_band_episodes_that_fell_or_ran_pinned_commands_never_promote() -> N
 def test_a_ramped_command_settles_from_its_arrival() -> None:
     """The settle time that promotion waits for counts from the end of a command's ramp (a
     plain count per world: steps k with k - ramp_steps >= settle_s / dt)."""
-    cfg = RunTaskConfig(num_envs=6, nthread=1, curriculum=False, resample_prob=0.0, ramp_prob=1.0,
-                        ramp_s=(0.25, 0.75), curriculum_settle_s=0.25)  # fmt: skip
+    cfg = RunTaskConfig(
+        num_envs=6,
+        nthread=1,
+        curriculum=False,
+        resample_prob=0.0,
+        ramp_prob=1.0,
+        ramp_s=(0.25, 0.75),
+        curriculum_settle_s=0.25,
+    )
     env = RunTask(cfg)
     env.auto_reset = False
     env.reset()
