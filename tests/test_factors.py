@@ -191,6 +191,79 @@ def test_unpaired_variants_get_no_mcnemar(monkeypatch) -> None:
     assert rows["only delay"]["p_mcnemar"] is None and rows["without mass"]["p_mcnemar"] == 1.0
 
 
+class Interrupt(BaseException):
+    """The user's Ctrl-C as the study sees it (a real KeyboardInterrupt would stop pytest)."""
+
+
+def _counting_fake(calls: list, stop_at: int | None = None):
+    """A fake evaluation that records each call's config and raises Interrupt at call
+    `stop_at`; falls depend on the world index and the damping range."""
+
+    def fake(policy, spd, episodes, randomization, seed, **kw):
+        if stop_at is not None and len(calls) == stop_at:
+            raise Interrupt
+        calls.append(randomization)
+        i = torch.arange(episodes * len(spd))
+        fell = (i % 3 == 0) & torch.tensor(randomization.damping != (1, 1))
+        rows = [SimpleNamespace(mean_speed=v + 0.25 * len(calls)) for v in spd]
+        return SimpleNamespace(rows=rows, trace=SimpleNamespace(fell=fell), world_speed=i * 0.5)
+
+    return fake
+
+
+def test_factor_study_resumes_from_the_variants_it_saved(tmp_path, monkeypatch) -> None:
+    """Interrupted at the fourth variant, a rerun with the same cache evaluates only the
+    variants not saved and gives the rows of an uninterrupted study; another key, all again."""
+    from cassie_dash.analysis.chunk_cache import ChunkCache
+
+    n = len(F.variants(RandomizationConfig()))
+    calls: list = []
+    monkeypatch.setattr(F, "run_evaluation", _counting_fake(calls))
+    whole = F.factor_study(None, [3.0, 4.0], RandomizationConfig(), episodes=6)
+    assert len(calls) == n
+    cache = ChunkCache(tmp_path / "c", "key")
+    calls.clear()
+    monkeypatch.setattr(F, "run_evaluation", _counting_fake(calls, stop_at=3))
+    with pytest.raises(Interrupt):
+        F.factor_study(None, [3.0, 4.0], RandomizationConfig(), episodes=6, cache=cache)
+    assert len(list((tmp_path / "c").glob("chunk*.npz"))) == 3
+    first, calls[:] = list(calls), []
+    monkeypatch.setattr(F, "run_evaluation", _counting_fake(calls))
+    resumed = F.factor_study(None, [3.0, 4.0], RandomizationConfig(), episodes=6, cache=cache)
+    assert [c for c in first + calls] == [v.config for v in F.variants(RandomizationConfig())]
+    # the fake's mean speed counts its calls: the rerun's first three rows are the saved ones
+    assert resumed[:6] == whole[:6] and len(resumed) == len(whole)
+    assert [r["fell"] for r in resumed] == [r["fell"] for r in whole]
+    calls.clear()
+    other = ChunkCache(tmp_path / "c", "another key")
+    F.factor_study(None, [3.0, 4.0], RandomizationConfig(), episodes=6, cache=other)
+    assert len(calls) == n
+
+
+def test_eval_factors_command_resumes_an_interrupted_study(tmp_path, monkeypatch) -> None:
+    """The command keeps the finished variants beside --out; the same command again runs the
+    rest; another seed is another study."""
+    argv = ["eval", "factors", "--policy", SHIPPED, "--speeds", "1", "--episodes", "3"]
+    argv += ["--mode", "alone", "--out", str(tmp_path / "f.csv")]
+    n = len(F.variants(RandomizationConfig(), ("alone",)))
+    calls: list = []
+    monkeypatch.setattr(F, "run_evaluation", _counting_fake(calls, stop_at=2))
+    with pytest.raises(Interrupt):
+        main(argv)
+    assert len(list((tmp_path / ".f.csv.chunks").glob("chunk*.npz"))) == 2
+    assert not (tmp_path / "f.csv").exists()
+    calls.clear()
+    monkeypatch.setattr(F, "run_evaluation", _counting_fake(calls))
+    assert main(argv) == 0 and len(calls) == n - 2
+    assert not (tmp_path / ".f.csv.chunks").exists() and (tmp_path / "f.csv").is_file()
+    monkeypatch.setattr(F, "run_evaluation", _counting_fake(calls, stop_at=n - 2 + 1))
+    with pytest.raises(Interrupt):
+        main([*argv, "--seed", "1"])
+    calls.clear()
+    monkeypatch.setattr(F, "run_evaluation", _counting_fake(calls))
+    assert main(argv) == 0 and len(calls) == n  # seed 0 again: the seed-1 variant is not it
+
+
 def test_eval_factors_command_end_to_end(tmp_path, capsys) -> None:
     """Two drawn factors, `without` only: all, noise only and two variants, a CSV and JSON."""
     nominal = [f"--randomization.{f.name.replace('_', '-')}" for f in fields(RandomizationConfig)]
@@ -209,6 +282,7 @@ def test_eval_factors_command_end_to_end(tmp_path, capsys) -> None:
         "all", "noise only", "without damping", "without efficiency",
     ]  # fmt: skip
     assert (tmp_path / "f.csv").read_text().splitlines()[0].startswith("variant,command,fell,")
+    assert not (tmp_path / ".f.csv.chunks").exists()  # the saved variants go with the table
 
 
 @pytest.mark.parametrize(

@@ -1,6 +1,6 @@
 """Resumable chunked studies: each finished chunk's results are saved under the output folder as
-soon as it ends, so an interrupted search (minutes of rollouts on a laptop) restarts where it
-stopped instead of from the first chunk.
+soon as it ends, so an interrupted study (a gait search, a factor study: minutes of rollouts
+on a laptop) restarts where it stopped instead of from the first chunk.
 
 A chunk file records a key: the hash of what produced it (the policy's weights, the study's
 config, the MuJoCo version) and of the chunk's own inputs (its combinations). A file whose key

@@ -18,8 +18,10 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
+import numpy as np
 import torch
 
+from cassie_dash.analysis.chunk_cache import ChunkCache
 from cassie_dash.analysis.evaluate import run_evaluation
 from cassie_dash.analysis.stats import mcnemar_p, wilson
 from cassie_dash.sim.randomize import RandomizationConfig
@@ -127,14 +129,24 @@ def compare_speeds(speed: torch.Tensor, ref: torch.Tensor, up: torch.Tensor) -> 
     return {"speed_vs_ref": round(float(d.mean()), 3), "speed_ci": round(half, 3)}
 
 
+def variant_arrays(ev: Any) -> dict[str, np.ndarray]:
+    """What the rows need of one variant's evaluation (`run_evaluation`'s result), as arrays a
+    chunk file can hold: each world's fall and mean speed, each speed's mean speed."""
+    return {
+        "fell": ev.trace.fell.cpu().numpy().astype(bool),
+        "world_speed": ev.world_speed.cpu().double().numpy(),
+        "mean_speed": np.asarray([r.mean_speed for r in ev.rows], dtype=np.float64),
+    }
+
+
 def fall_rows(
-    label: str, reference: str | None, speeds: Sequence[float], ev: Any, episodes: int
+    label: str, reference: str | None, speeds: Sequence[float], arr: dict, episodes: int
 ) -> list[dict[str, Any]]:
-    """One row per speed of one variant's evaluation (`run_evaluation`'s result)."""
+    """One row per speed of one variant (`variant_arrays` of its evaluation)."""
     rows = []
-    for i, (v, r) in enumerate(zip(speeds, ev.rows, strict=True)):
-        fell = ev.trace.fell[i * episodes : (i + 1) * episodes]
-        k = int(fell.sum())
+    for i, v in enumerate(speeds):
+        fell = torch.as_tensor(arr["fell"][i * episodes : (i + 1) * episodes])
+        k, m = int(fell.sum()), float(arr["mean_speed"][i])
         lo, hi = wilson(k, episodes)
         rows.append(
             {
@@ -144,10 +156,10 @@ def fall_rows(
                 "fell_fraction": round(k / episodes, 4),
                 "fell_lo": round(lo, 3),  # Wilson 95 % interval of the fall rate
                 "fell_hi": round(hi, 3),
-                "mean_speed": None if r.mean_speed != r.mean_speed else round(r.mean_speed, 3),
+                "mean_speed": None if m != m else round(m, 3),
                 "reference": reference,
                 "_fell": fell.clone(),
-                "_speed": ev.world_speed[i * episodes : (i + 1) * episodes].clone(),
+                "_speed": torch.as_tensor(arr["world_speed"][i * episodes : (i + 1) * episodes]),
             }
         )
     return rows
@@ -161,22 +173,31 @@ def factor_study(
     episodes: int = 32,
     seed: int = 0,
     on_variant: Callable[[int, str], None] | None = None,
+    cache: ChunkCache | None = None,
     **eval_kw: Any,
 ) -> list[dict[str, Any]]:
     """Evaluate every variant (`variants`) at each speed, `episodes` randomized worlds each
     (`run_evaluation` with `dr=True`; `eval_kw` passes seconds, ramp_s, schedule, ...), and
-    compare each variant's falls and speeds with its reference's, world by world."""
+    compare each variant's falls and speeds with its reference's, world by world. With a
+    `cache` (keyed by everything else the study depends on), each finished variant is saved
+    as it ends and one saved from these inputs is read back instead of evaluated: a resume."""
     rows: list[dict[str, Any]] = []
     for i, var in enumerate(variants(base, modes)):
-        if on_variant is not None:  # a progress hook: variant i is starting
-            on_variant(i, var.label)
-        ev = run_evaluation(
-            policy, list(speeds), episodes=episodes, dr=True, randomization=var.config,
-            seed=seed, **eval_kw,
-        )  # fmt: skip
+        job = {"variant": np.asarray(var.label), "config": np.asarray(repr(var.config))}
+        arr = None if cache is None else cache.load(i, job)
+        if arr is None:
+            if on_variant is not None:  # a progress hook: variant i is starting
+                on_variant(i, var.label)
+            ev = run_evaluation(
+                policy, list(speeds), episodes=episodes, dr=True, randomization=var.config,
+                seed=seed, **eval_kw,
+            )  # fmt: skip
+            arr = variant_arrays(ev)
+            if cache is not None:
+                cache.save(i, job, arr)
         rows += [
             r | {"paired": var.paired if var.reference else None}
-            for r in fall_rows(var.label, var.reference, speeds, ev, episodes)
+            for r in fall_rows(var.label, var.reference, speeds, arr, episodes)
         ]
     by_key = {(r["variant"], r["command"]): r for r in rows}
     for r in rows:

@@ -45,7 +45,9 @@ class EvalFactorsArgs:
     seed: int = 0
     """Seed of the randomized robots and the noise (the same for every variant: paired)."""
     out: str | None = None
-    """CSV file to write the table to."""
+    """CSV file to write the table to. With it the study resumes: each finished variant waits
+    in `.NAME.chunks` beside the file until the table is written, and a rerun of the same
+    study (policy weights, speeds, ranges, seed, ...) evaluates only the variants missing."""
     json: bool = False
     """Print one JSON object {"rows": [...]} as the last line."""
 
@@ -61,6 +63,29 @@ def _speeds(text: str) -> list[float]:
     if len(set(speeds)) != len(speeds):
         raise ValueError(f"--speeds {text}: a speed given twice; give each once")
     return speeds
+
+
+CHUNK_FORMAT = 1
+"""Version of the saved variants' layout (`fell`, `world_speed`, `mean_speed`)."""
+
+
+def _cache(args: EvalFactorsArgs, schedule: object):
+    """The study's variant cache beside `--out`, keyed by what its numbers depend on."""
+    from pathlib import Path
+
+    import mujoco
+
+    from cassie_dash.analysis.chunk_cache import ChunkCache, study_key
+    from cassie_dash.learn.interface import weights_sha256
+
+    out = Path(args.out)
+    key = study_key(
+        policy=weights_sha256(args.policy), speeds=_speeds(args.speeds), episodes=args.episodes,
+        seconds=args.seconds, settle=args.settle, ramp=args.ramp, schedule=repr(schedule),
+        physics_dt=args.physics_dt, seed=args.seed, format=CHUNK_FORMAT,
+        mujoco=mujoco.__version__,
+    )  # fmt: skip
+    return ChunkCache(out.parent / f".{out.name}.chunks", key)
 
 
 @command(
@@ -92,6 +117,10 @@ def _run(args: EvalFactorsArgs) -> int:
     policy = load_run_policy(args.policy)
     say_randomization(policy, args.randomization)
     n = len(variants(args.randomization, modes))
+    schedule = resolve(args.schedule)
+    cache = None if args.out is None else _cache(args, schedule)
+    if cache is not None and any(cache.folder.glob("chunk*.npz")):
+        print(f"resuming: variants saved in {cache.folder} are read back", file=sys.stderr)
     with Progress(transient=True) as bar:
         task = bar.add_task("variants", total=n)
 
@@ -100,13 +129,15 @@ def _run(args: EvalFactorsArgs) -> int:
 
         rows = factor_study(
             policy, speeds, args.randomization, modes, episodes=args.episodes, seed=args.seed,
-            on_variant=step, seconds=args.seconds, settle_s=args.settle, ramp_s=args.ramp,
-            schedule=resolve(args.schedule), physics_dt=args.physics_dt,
+            on_variant=step, cache=cache, seconds=args.seconds, settle_s=args.settle,
+            ramp_s=args.ramp, schedule=schedule, physics_dt=args.physics_dt,
         )  # fmt: skip
     _table([{k: v for k, v in r.items() if k != "fell_fraction"} for r in rows])
     if args.out is not None:
         atomic_write_text(args.out, csv_text(rows))
         print(f"table: {args.out}", file=sys.stderr)
+    if cache is not None:
+        cache.clear()
     if args.json:
         emit_json({"policy": args.policy, "episodes": args.episodes, "rows": rows})
     return 0
