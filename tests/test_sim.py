@@ -267,3 +267,18 @@ def test_delay_knob_takes_effect_and_buffers_start_full() -> None:
     assert first_change[2] < first_change[1] < first_change[0]
     with pytest.raises(ValueError, match="delay_s"):
         sim.randomize(torch.arange(3), {"delay_s": torch.full((3,), 0.01)})
+
+
+def test_a_world_reset_to_nominal_or_a_delay_free_draw_keeps_no_delay() -> None:
+    """Both the nominal set and a draw from a config without a delay range carry a zero delay,
+    so a world randomized with a delay before is not left with it."""
+    from cassie_dash.model.mjcf import ModelConfig
+
+    sim = CpuSim(2, 1, ModelConfig(delay_steps=6))
+    nb, nv = sim.model.nbody, sim.model.nv
+    sim.randomize(torch.arange(2), {"delay_s": torch.tensor([0.002, 0.001])})
+    assert sim.model_of(0).actuator_delay.min() > 0 and sim.model_of(1).actuator_delay.min() > 0
+    sim.randomize(torch.tensor([0]), nominal_params(1, nb, nv))
+    drawn = sample_params(RandomizationConfig(), 1, nb, nv, torch.Generator().manual_seed(0))
+    sim.randomize(torch.tensor([1]), drawn)
+    assert sim.model_of(0).actuator_delay.max() == 0 and sim.model_of(1).actuator_delay.max() == 0

@@ -102,7 +102,8 @@ def sample_params(
         "kd_scale": _u(*cfg.kd, (n, 10), g),
         "torque_efficiency": _u(*cfg.efficiency, (n, 10), g),
         "contact_stiffness_scale": _u(*cfg.contact_stiffness, (n,), g),
-        **({"delay_s": _u(*cfg.delay, (n,), g)} if cfg.delay != (0.0, 0.0) else {}),
+        # a nominal delay is written, not drawn: the draws after it match a config without it
+        "delay_s": _u(*cfg.delay, (n,), g) if cfg.delay != (0.0, 0.0) else torch.zeros(n),
     }
     if cfg.load != (1.0, 1.0):  # drawn last: the draws above match a config without it
         load = _u(*cfg.load, (n, 1), g)
@@ -113,7 +114,8 @@ def sample_params(
 
 
 def nominal_params(n: int, nbody: int, nv: int) -> dict[str, torch.Tensor]:
-    """The identity parameter set (the model as built)."""
+    """The identity parameter set (the model as built; no delay, which a world reset to it
+    after a randomized delay must not keep)."""
     return {
         "friction_scale": torch.ones(n),
         "mass_scale": torch.ones(n, nbody),
@@ -124,6 +126,7 @@ def nominal_params(n: int, nbody: int, nv: int) -> dict[str, torch.Tensor]:
         "kd_scale": torch.ones(n, 10),
         "torque_efficiency": torch.ones(n, 10),
         "contact_stiffness_scale": torch.ones(n),
+        "delay_s": torch.zeros(n),
     }
 
 
