@@ -24,7 +24,7 @@ from cassie_dash.model.constants import MOTOR_NAMES, PASSIVE_NAMES
 from cassie_dash.model.kinematics import pd_gains, write_pd_gains
 from cassie_dash.model.mjcf import ModelConfig, load_model
 from cassie_dash.sim.backend import SimState
-from cassie_dash.sim.randomize import check_names
+from cassie_dash.sim.randomize import check_delay, check_names
 
 SPRING_JOINTS = ("left-shin", "left-heel-spring", "right-shin", "right-heel-spring")
 
@@ -171,13 +171,7 @@ class CpuSim:
             write_pd_gains(self.model.actuator_gaintype, g, bi, kp, kd)
             gain[idx], bias[idx] = g, bi
         if "delay_s" in p:
-            cap = float(self.model.actuator_history[:, 0].min()) * self.physics_dt
-            bad = p["delay_s"][(p["delay_s"] < 0) | (p["delay_s"] > cap + 1e-7)]
-            if bad.size:
-                raise ValueError(
-                    f"delay_s={bad[0]:.4g} s: allowed range [0, {cap:.4g}] s for this model "
-                    "(raise ModelConfig.delay_steps to allow longer delays)"
-                )
+            check_delay(p["delay_s"], self.model.actuator_history[:, 0].min() * self.physics_dt)
             b.expand("actuator_delay")[idx] = p["delay_s"][:, None]
         if "mass_scale" in p or "com_offset" in p:
             ms = p.get("mass_scale", np.ones((idx.size, self.model.nbody)))

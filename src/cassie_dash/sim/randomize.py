@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields
 
+import numpy as np
 import torch
 
 PARAM_NAMES = (
@@ -128,6 +129,17 @@ def nominal_params(n: int, nbody: int, nv: int) -> dict[str, torch.Tensor]:
         "contact_stiffness_scale": torch.ones(n),
         "delay_s": torch.zeros(n),
     }
+
+
+def check_delay(delay_s: torch.Tensor | np.ndarray, cap: float) -> None:
+    """Refuse PD-target delays outside [0, cap] s (the model's delay buffer holds `cap`)."""
+    d = torch.as_tensor(delay_s).detach().cpu().double()
+    bad = d[(d < 0) | (d > cap + 1e-7)]
+    if bad.numel():
+        raise ValueError(
+            f"delay_s={float(bad[0]):.4g} s: allowed range [0, {cap:.4g}] s for this model "
+            "(raise ModelConfig.delay_steps to allow longer delays)"
+        )
 
 
 def check_names(params: dict[str, torch.Tensor]) -> None:

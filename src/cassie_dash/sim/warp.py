@@ -65,7 +65,7 @@ from cassie_dash.model.kinematics import pd_gains, write_pd_gains
 from cassie_dash.model.mjcf import ModelConfig, load_model
 from cassie_dash.sim.backend import SimState
 from cassie_dash.sim.cpu import SPRING_JOINTS, _history_basis
-from cassie_dash.sim.randomize import PARAM_NAMES, check_names
+from cassie_dash.sim.randomize import PARAM_NAMES, check_delay, check_names
 
 try:  # the optional `gpu` extra
     import mujoco_warp as mjw
@@ -337,13 +337,7 @@ class WarpSim:
                 self._write_gains(idx, params)
             if "delay_s" in p:
                 cap = float(self.model.actuator_history[:, 0].min()) * self.physics_dt
-                delay = params["delay_s"].detach().cpu().double()
-                bad = delay[(delay < 0) | (delay > cap + 1e-7)]
-                if bad.numel():
-                    raise ValueError(
-                        f"delay_s={float(bad[0]):.4g} s: allowed range [0, {cap:.4g}] s for this "
-                        "model (raise ModelConfig.delay_steps to allow longer delays)"
-                    )
+                check_delay(params["delay_s"], cap)
                 mf["actuator_delay"][idx] = p["delay_s"][:, None].expand(-1, self.model.nu)
             if "mass_scale" in p or "com_offset" in p:
                 ones = torch.ones(idx.numel(), self.model.nbody, device=self.device)
