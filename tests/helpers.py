@@ -1,4 +1,5 @@
-"""Constructed task states for property tests of reward terms."""
+"""Test helpers: constructed task states for property tests of reward terms, a stand-in for
+the user's Ctrl-C, an EGL probe."""
 
 from __future__ import annotations
 
@@ -64,3 +65,8 @@ def egl_renders() -> bool:
     return (
         subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True).returncode == 0
     )
+
+
+class Interrupt(BaseException):
+    """The user's Ctrl-C as a study sees it (not a KeyboardInterrupt, which would stop pytest
+    itself if a resume that should not reach it did)."""

@@ -17,6 +17,8 @@ from cassie_dash.analysis.stats import mcnemar_p
 from cassie_dash.cli import main
 from cassie_dash.sim.randomize import RandomizationConfig, sample_params
 
+from .helpers import Interrupt
+
 SHIPPED = "policies/run"
 PARAMS = {  # factor -> the sample_params entries it moves
     "friction": ("friction_scale",),
@@ -189,10 +191,6 @@ def test_unpaired_variants_get_no_mcnemar(monkeypatch) -> None:
     rows = {r["variant"]: r for r in F.factor_study(None, [1.0], BASE, episodes=4)}
     assert rows["without load"]["paired"] is False and rows["without load"]["p_mcnemar"] is None
     assert rows["only delay"]["p_mcnemar"] is None and rows["without mass"]["p_mcnemar"] == 1.0
-
-
-class Interrupt(BaseException):
-    """The user's Ctrl-C as the study sees it (a real KeyboardInterrupt would stop pytest)."""
 
 
 def _counting_fake(calls: list, stop_at: int | None = None):

@@ -24,6 +24,8 @@ from cassie_dash.analysis.mechanics import aggregate
 from cassie_dash.commands.analysis import mechanics_main, search_main
 from cassie_dash.model.constants import JOINT_TORQUE_LIMIT, MOTOR_NAMES, NOLOAD_SPEED_JOINT
 
+from .helpers import Interrupt
+
 DT = 0.005
 STRIDE, CONTACT, OFFSET, LENGTH = 100, 30, 50, 2.0  # samples, samples, samples, m
 EXACT = {
@@ -304,3 +306,40 @@ def test_strides_are_counted_from_the_measurement_start(monkeypatch) -> None:
     late = M.trace_metrics(tr, 200, cfg)
     assert late["n_strides"][0] == metrics_of(fz, x, start=200)["n_strides"]
     assert late["n_strides"][0] < M.trace_metrics(tr, 0, cfg)["n_strides"][0]
+
+
+def test_an_interrupted_mechanics_study_resumes_from_its_saved_chunks(tmp_path, monkeypatch):
+    """Chunks of 2 worlds; interrupted in the second chunk, a rerun keyed by the same policy id
+    simulates only the chunks not saved and writes the table an uninterrupted study writes;
+    another id is another study. The chunk folder goes once the outputs are written."""
+    from cassie_dash.analysis import mechanics as M
+
+    real, calls = M.chunk_mechanics, []
+
+    def counted(policy, speed, ratio, freq, cfg, on_step=None, stop_at=None):
+        if len(calls) == stop_at:
+            raise Interrupt
+        calls.append(speed.tolist())
+        return real(policy, speed, ratio, freq, cfg, on_step)
+
+    cfg = M.MechanicsConfig.quick(max_worlds=2, speed_step=1.0, threads=1)  # 3 worlds: 2 chunks
+    whole = M.run_mechanics(FakePolicy(), cfg, tmp_path / "a", progress=False)["table"]
+    monkeypatch.setattr(M, "chunk_mechanics", lambda *a, **k: counted(*a, **k, stop_at=1))
+    with pytest.raises(Interrupt):
+        M.run_mechanics(FakePolicy(), cfg, tmp_path / "b", progress=False, policy_id="p")
+    assert calls == [[2.0, 3.0]] and len(list((tmp_path / "b").glob(".mechanics_chunks/*")))
+    calls.clear()
+    monkeypatch.setattr(M, "chunk_mechanics", counted)
+    res = M.run_mechanics(FakePolicy(), cfg, tmp_path / "b", progress=False, policy_id="p")
+    assert calls == [[4.0]] and not (tmp_path / "b" / ".mechanics_chunks").exists()
+    assert (tmp_path / "b" / "mechanics.csv").read_text() == (
+        tmp_path / "a" / "mechanics.csv"
+    ).read_text()
+    assert res["table"]["speed"] == whole["speed"]
+    monkeypatch.setattr(M, "chunk_mechanics", lambda *a, **k: counted(*a, **k, stop_at=2))
+    with pytest.raises(Interrupt):
+        M.run_mechanics(FakePolicy(), cfg, tmp_path / "c", progress=False, policy_id="p")
+    calls.clear()
+    monkeypatch.setattr(M, "chunk_mechanics", counted)
+    M.run_mechanics(FakePolicy(), cfg, tmp_path / "c", progress=False, policy_id="q")
+    assert calls == [[2.0, 3.0], [4.0]]

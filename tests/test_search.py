@@ -29,6 +29,8 @@ from cassie_dash.commands.analysis import search_main
 from cassie_dash.gait.schedule import Polynomial, resolve
 from cassie_dash.model.constants import JOINT_TORQUE_LIMIT, NOLOAD_SPEED_JOINT, TOTAL_MASS
 
+from .helpers import Interrupt
+
 
 class FakePolicy:
     """Holds the neutral pose; a stride frequency above 2.4 Hz makes it kick and fall."""
@@ -464,11 +466,6 @@ def test_a_grid_wider_than_the_policys_training_is_said() -> None:
 
 RESUME_CFG = SearchConfig.quick(max_worlds=5, threads=1)  # 18 combinations in 4 chunks
 WHO = {"path": "p.pt", "sha256": "a", "weights": "w1"}  # what a policy file would record
-
-
-class Interrupt(BaseException):
-    """The user's Ctrl-C as the search sees it (not a KeyboardInterrupt, which would stop
-    pytest itself if a resume that should not reach it did)."""
 
 
 def _interrupted_search(tmp_path, monkeypatch) -> tuple[object, list[int]]:

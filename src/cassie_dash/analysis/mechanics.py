@@ -184,6 +184,9 @@ def mechanics_speeds(cfg: MechanicsConfig, allowed: tuple[float, float]) -> np.n
 
 
 # --- the study -------------------------------------------------------------------------------
+CHUNK_FORMAT = "mechanics/1"
+"""Version of a saved chunk's layout (`trace_metrics`' columns)."""
+
 SOURCES = ("hand", "optimized", "fitted")
 """Robot columns of mechanics.csv: hand-tuned schedule, the top-5 average, the fitted schedule."""
 
@@ -247,11 +250,18 @@ def run_mechanics(
     top5: dict | None = None,
     progress: bool = True,
     ray_address: str | None = None,
+    policy_id: str | None = None,
 ) -> dict[str, Any]:
-    """Simulate the study, then write mechanics.csv and mechanics.png into `out`."""
+    """Simulate the study, then write mechanics.csv and mechanics.png into `out`. With
+    `policy_id` (the hash of the policy's weights) the study resumes: finished chunks wait in
+    `out/.mechanics_chunks` until the outputs are written."""
+    from dataclasses import asdict, replace
     from pathlib import Path
 
+    import mujoco
+
     from cassie_dash.analysis.batch import concat, map_chunks
+    from cassie_dash.analysis.chunk_cache import ChunkCache, study_key
     from cassie_dash.analysis.figures import mechanics_figure, write_table
     from cassie_dash.analysis.human import human_curves, human_points
     from cassie_dash.analysis.search import trained_speed_range
@@ -262,10 +272,16 @@ def run_mechanics(
     idx = [np.arange(i, min(i + cfg.max_worlds, m)) for i in range(0, m, cfg.max_worlds)]
     jobs = [{k: worlds[k][i] for k in ("speed", "ratio", "freq")} | {"cfg": cfg} for i in idx]
     steps = [(cfg.settle + cfg.window) * cfg.hold] * len(jobs)
-    parts = map_chunks(chunk_mechanics, policy, jobs, steps, "mechanics", progress, ray_address)
+    out, cache = Path(out), None
+    if policy_id:
+        key = study_key(policy=policy_id, cfg=asdict(replace(cfg, threads=1)), format=CHUNK_FORMAT,
+                        mujoco=mujoco.__version__)  # fmt: skip
+        cache = ChunkCache(out / ".mechanics_chunks", key)
+    parts = map_chunks(
+        chunk_mechanics, policy, jobs, steps, "mechanics", progress, ray_address, cache
+    )
     per = concat(parts, idx, m)
     table = mechanics_table(worlds, per, speeds, human_curves())
-    out = Path(out)
     paths = {"csv": str(out / "mechanics.csv"), "figure": str(out / "mechanics.png")}
     write_table(paths["csv"], table)
     opt, fit = panel(table, "optimized"), panel(table, "fitted")
@@ -279,4 +295,6 @@ def run_mechanics(
         ),
     ]
     mechanics_figure(paths["figure"], panels, human_points())
+    if cache is not None:
+        cache.clear()
     return {"paths": paths, "table": table}

@@ -58,7 +58,8 @@ class MechanicsArgs:
     """Search top5.csv whose combinations are averaged per speed (default: runs/search/top5.csv,
     else the shipped policies/search_top5.csv)."""
     out: str = "runs/mechanics"
-    """Output folder: mechanics.csv, mechanics.png."""
+    """Output folder: mechanics.csv, mechanics.png (finished chunks of `max_worlds` worlds wait
+    in .mechanics_chunks until then: an interrupted study resumes when rerun)."""
     quick: bool = False
     """Test-sized study: 2 speeds, 10 settling + 14 analysed steps (overrides those)."""
     json: bool = False
@@ -179,6 +180,7 @@ def load_inputs(args: MechanicsArgs) -> tuple[Any, dict | None, list[str]]:
 def mechanics_main(argv: list[str], prog: str = "cassie-dash mechanics", policy: Any = None) -> int:
     """Parse, run the mechanics study, print a summary (and JSON); returns the exit code."""
     from cassie_dash.analysis.mechanics import METRICS, run_mechanics
+    from cassie_dash.learn.interface import weights_sha256
 
     try:
         args = tyro.cli(MechanicsArgs, args=argv, prog=prog)
@@ -189,8 +191,10 @@ def mechanics_main(argv: list[str], prog: str = "cassie-dash mechanics", policy:
             cfg = replace(cfg, **{k: getattr(q, k) for k in keep})
         check_out(args.out, "dir")
         fitted, top5, notes = load_inputs(args)
-        policy = policy if policy is not None else load_policy(args.policy)
-        res = run_mechanics(policy, cfg, args.out, fitted, top5, True, args.ray_address)
+        policy_id = None  # a policy object passed in has no file to key a resume by
+        if policy is None:
+            policy, policy_id = load_policy(args.policy), weights_sha256(args.policy)
+        res = run_mechanics(policy, cfg, args.out, fitted, top5, True, args.ray_address, policy_id)
     except (ValueError, ImportError) as e:
         return _fail(e)
     for n in notes:
