@@ -294,3 +294,26 @@ def test_stop_study_rows_count_finishes_and_failures_after_the_line(monkeypatch)
     assert got == {"immediate": (4, 3, 2, 1), "apex": (4, 3, 3, 0), "apex-neg": (4, 4, 4, 0)}
     lo, hi = S.wilson(2, 4)
     assert (rows[0]["rate"], rows[0]["ci_low"], rows[0]["ci_high"]) == (0.5, lo, hi)
+
+
+def test_run_trials_gives_each_world_its_strategy_and_speed(monkeypatch) -> None:
+    """run_trials hands the per-world stop strategies and target speeds to the controller:
+    each world's outcome carries its own, and its dash stops by it (immediate: the switch at
+    the stop signal; the apex strategies later)."""
+    from cassie_dash.dash import trials
+    from cassie_dash.dash.config import EVENTS, STOP_STRATEGIES
+
+    monkeypatch.setattr(trials, "make_dash_env", lambda n, **kw: FakeEnv(n))
+    strategies, speeds = ["apex-neg", "immediate", "apex"], [1.0, 2.0, 1.5]
+    out, _ = trials.run_trials(
+        FakePolicy(1.0), FakePolicy(0.0), PHASES, CFG, trials=3, strategies=strategies,
+        place_start=lambda e, x: e.place(x), speeds=speeds,
+    )  # fmt: skip
+    assert out.success.all()
+    assert [STOP_STRATEGIES[int(s)] for s in out.strategy] == strategies
+    assert out.speed.tolist() == speeds
+    stop, switch = out.times[:, EVENTS.index("stop")], out.times[:, EVENTS.index("switch")]
+    assert (
+        float(switch[1]) == float(stop[1])
+        and float(switch[0]) >= float(stop[0]) + CFG.neg_min_s - 1e-6
+    )

@@ -9,9 +9,10 @@ Stages (PRIOR_ART §1), each stage's start time logged per world (controller tim
                 `accel_gait='ramp'` at the ramped command);
   2 run         the command holds `speed`, gait from the schedule;
   3 decelerate  the pelvis crossed `distance`: the race clock stops (interpolated between policy
-                steps); the command ramps to 0 (stepping in place) over `decel_s`, then `settle_s`
-                (stepping in place at the phases' `stop_freq` clock if set: the apex phases
-                were measured at it);
+                steps); the command ramps from the one at the line (`speed`, or less if the
+                line came during the start ramp) to 0 (stepping in place) over `decel_s`, then
+                `settle_s` (stepping in place at the phases' `stop_freq` clock if set: the apex
+                phases were measured at it);
   4 stop        stop signal: `immediate` switches to the standing policy at once; `apex` waits for
                 a foot's apex phase; `apex-neg` commands `neg_speed` and waits at least `neg_min_s`
                 and then for an apex (clock at `stop_freq` until the switch, if set); the
@@ -133,6 +134,7 @@ class DashController:
         self.failed_at = torch.full((n,), float("nan"))
         self.times = torch.full((n, len(EVENTS)), float("nan"))
         self.finish_time = torch.full((n,), float("nan"))
+        self._at_line = torch.zeros(n)  # the speed command of the step that crossed the line
         self.success = torch.zeros(n, dtype=torch.bool)
         self._still_ref = torch.full((n, 2), float("nan"))  # pelvis xy at the window's start
         self._still_t = torch.full((n,), float("nan"))
@@ -270,7 +272,7 @@ class DashController:
         speed = torch.zeros(stage.shape[0])
         speed = torch.where(stage == 1, self.speed * up, speed)
         speed = torch.where(stage == 2, self.speed, speed)
-        speed = torch.where(stage == 3, self.speed * (1.0 - down), speed)
+        speed = torch.where(stage == 3, self._at_line * (1.0 - down), speed)
         neg = (stage == 4) & (self.strategy == STOP_STRATEGIES.index("apex-neg"))
         neg &= self._ev("switch").isnan()
         return torch.where(neg, torch.full_like(speed, c.neg_speed), speed)
@@ -325,6 +327,7 @@ class DashController:
             frac = ((d - x_prev) / (x - x_prev).clamp(min=1e-9)).clamp(0.0, 1.0)
             race = t + self.dt * frac - self._ev("accelerate")
             self.finish_time = torch.where(cross, race, self.finish_time)
+            self._at_line = torch.where(cross, speed, self._at_line)
             self.stage[cross] = 3
             self._set_ev("decelerate", cross, t + self.dt)
         self.k += 1
