@@ -13,7 +13,7 @@ import pytest
 import torch
 
 from cassie_dash.analysis import factors as F
-from cassie_dash.analysis.stats import mcnemar_p
+from cassie_dash.analysis.stats import mcnemar_p, wilson
 from cassie_dash.cli import main
 from cassie_dash.sim.randomize import RandomizationConfig, sample_params
 
@@ -126,6 +126,17 @@ def test_compare_falls_matches_a_plain_loop() -> None:
         assert out["p_mcnemar"] == mcnemar_p(here, ref)
     with pytest.raises(ValueError, match="shapes"):
         F.compare_falls(torch.zeros(3, dtype=torch.bool), torch.zeros(4, dtype=torch.bool))
+
+
+def test_wilson_stays_within_0_and_1_and_is_undefined_without_trials() -> None:
+    """The interval is clamped to [0, 1]: at 0 of n or n of n the formula can land a rounding
+    error beyond (-3e-17 at 0 of 7, 1 + 2e-16 at 20 of 20); no trials give NaN, not a
+    division error."""
+    for n in (7, 9, 14):
+        assert wilson(0, n)[0] == 0.0 and 0.0 < wilson(0, n)[1] < 1.0
+    for n in (20, 32, 38):
+        assert wilson(n, n)[1] == 1.0 and 0.0 < wilson(n, n)[0] < 1.0
+    assert all(math.isnan(v) for v in wilson(0, 0))
 
 
 def test_compare_speeds_matches_a_plain_loop() -> None:

@@ -16,7 +16,9 @@ from cassie_dash.analysis.events import (
     contacts,
     debounce,
     hysteresis,
+    near_median,
     saturation,
+    step_aerial,
     torque_available,
     world_metrics,
 )
@@ -151,6 +153,129 @@ def test_speed_dependent_saturation_motoring_only() -> None:
     alive = np.ones((3, 1), dtype=bool)
     np.testing.assert_allclose(saturation(tau, alive, 0.98, w)[0, 3], 1 / 3)
     np.testing.assert_allclose(saturation(tau, alive, 0.98)[0, 3], 0.0)  # static: never
+
+
+def test_hysteresis_thresholds_are_strict_on_and_inclusive_off() -> None:
+    """Contact starts strictly above `on` (a trace starting between the two is not in
+    contact) and holds down to exactly `off`."""
+    f = np.array([40, 50, 60, 25, 24, 50, 51])
+    np.testing.assert_array_equal(hysteresis(f, on=50, off=25), [0, 0, 1, 1, 0, 0, 1])
+
+
+def test_debounce_keeps_gaps_and_contacts_of_exactly_the_minimum() -> None:
+    """Gaps shorter than min_gap are filled, not one of min_gap; contacts shorter than
+    min_contact are dropped, not one of min_contact."""
+    c = np.array([0, 1, 1, 1, 0, 0, 1, 1, 1, 0, 0, 0, 1, 1, 0, 0, 0], dtype=bool)
+    want = c.copy()
+    want[12:14] = False
+    np.testing.assert_array_equal(debounce(c, min_contact=3, min_gap=2), want)
+
+
+def test_contacts_fill_gaps_under_min_gap_s_and_keep_contacts_over_min_contact_s() -> None:
+    """At 5 ms samples the defaults are 8 samples of gap (40 ms) and 6 of contact (30 ms): a
+    7-sample gap is filled and a 7-sample contact kept."""
+    cfg = EventConfig()
+    fz = np.zeros(80)
+    fz[10:30] = fz[37:50] = 300.0  # a 7-sample gap inside a contact
+    fz[70:77] = 300.0  # a 7-sample contact
+    want = np.zeros(80, dtype=bool)
+    want[10:50] = want[70:77] = True
+    np.testing.assert_array_equal(contacts(fz, DT, cfg), want)
+
+
+def test_near_median_is_about_the_median_inclusive() -> None:
+    """Durations within tol x median of the median (inclusive); the mean is not the centre."""
+    np.testing.assert_array_equal(near_median(np.array([10.0, 10.0, 14.0, 6.0]), 0.4), True)
+    got = near_median(np.array([10.0, 10.0, 10.0, 40.0, 40.0]), 0.4)
+    np.testing.assert_array_equal(got, [True, True, True, False, False])
+
+
+def test_a_touchdown_at_the_measurement_start_is_counted() -> None:
+    """Strides and steps from a touchdown exactly at `start` are measured (start 310 is a
+    left touchdown: 6 strides per foot; 7 left and 7 right touchdowns make 13 steps)."""
+    fz, x = synthetic_gait()
+    assert metrics_of(fz, x, start=310)["n_strides"] == 12
+    c = contacts(fz, DT, EventConfig())
+    assert len(step_aerial(c, 310, DT, 0.4)) == 13
+
+
+def test_a_step_needs_a_touchdown_of_each_foot_after_the_first_sample() -> None:
+    """A contact under way at the first sample is no touchdown, and two touchdowns of one foot
+    are no step."""
+    c = np.zeros((50, 2), dtype=bool)
+    c[0:3, 0] = c[20:23, 0] = True
+    c[10:13, 1] = c[30:33, 1] = True
+    np.testing.assert_allclose(step_aerial(c, 0, DT, 0.4), [7 * DT, 7 * DT])
+    c = np.zeros((50, 2), dtype=bool)
+    c[10:13, 0] = c[20:23, 0] = c[40:43, 0] = True  # the left foot touches down twice ...
+    c[30:33, 1] = True  # ... before the right one
+    np.testing.assert_allclose(step_aerial(c, 0, DT, 0.4), [7 * DT, 7 * DT])
+
+
+def test_uneven_strides_by_hand() -> None:
+    """Unequal strides, contacts and forces, feet covering different lengths: the means are
+    over strides (frequency = 1 / mean stride time, impulse = mean of GRF_eff x contact time),
+    each foot's length from its own x."""
+    t_steps = 300
+    fz, x = np.zeros((t_steps, 2)), np.zeros((t_steps, 2))
+    fz[10:40, 0] = fz[200:230, 0] = 2.5 * WEIGHT  # left: strides of 100 and 90 samples
+    fz[110:130, 0] = 3.5 * WEIGHT  # its second contact: 20 samples, GRF_eff 2.5
+    fz[60:90, 1] = fz[160:190, 1] = fz[260:290, 1] = 2.5 * WEIGHT  # right: 2 x 100 samples
+    x[110:, 0], x[200:, 0] = 1.0, 2.0  # left: 1 m a stride
+    x[160:, 1], x[260:, 1] = 2.0, 4.0  # right: 2 m a stride
+    m = world_metrics(fz > 0, fz, x, 0, DT, 0.4)
+    assert m["n_strides"] == 4
+    expected = {
+        "stride_length": 1.5,
+        "stride_frequency": 1.0 / ((0.5 + 0.45 + 0.5 + 0.5) / 4),
+        "contact_time": (0.15 + 0.1 + 0.15 + 0.15) / 4,
+        "swing_time": 0.35,
+        "grf_eff": (1.5 + 2.5 + 1.5 + 1.5) / 4,
+        "effective_impulse": (1.5 * 0.15 + 2.5 * 0.1 + 1.5 * 0.15 + 1.5 * 0.15) / 4,
+        # steps 10-60, 60-110, 110-160, 160-200, 200-260: 20, 20, 30, 10, 30 samples aloft
+        "aerial_time": 110 * DT / 5,
+        "aerial_x2": 2 * 110 * DT / 5,
+    }
+    assert_exact(m, expected)
+
+
+def test_torque_available_edges() -> None:
+    """Motoring at low speed is capped at the limit, beyond the no-load speed it is 0, and the
+    sign of the speed does not matter, only whether torque and speed share it; zero torque is
+    not motoring (the full limit)."""
+    lim, w0 = np.asarray(JOINT_TORQUE_LIMIT), NOLOAD_SPEED_JOINT
+    w = np.array([0.1, 1.2, -0.75, 0.75])[:, None] * w0  # (4, 10)
+    tau = np.array([1.0, 1.0, -1.0, 0.0])[:, None] * lim
+    np.testing.assert_allclose(
+        torque_available(tau, w), np.array([1.0, 0.0, 0.5, 1.0])[:, None] * lim
+    )
+
+
+def test_saturation_at_exactly_the_limit_over_alive_samples_only() -> None:
+    """A torque at exactly frac x limit counts; fallen samples count for nothing, a world
+    fallen at every sample is 0 (not 0 / 0); free spinning at the no-load speed is not
+    saturating."""
+    lim = np.asarray(JOINT_TORQUE_LIMIT)
+    tau = np.zeros((4, 3, 10))
+    tau[:, :, 2] = lim[2]  # at the limit
+    tau[2:, 0, 4] = lim[4]  # world 0: saturated only after its fall
+    tau[0, 0, 4] = -lim[4]
+    alive = np.ones((4, 3), dtype=bool)
+    alive[2:, 0] = False
+    alive[:, 2] = False
+    sat = saturation(tau, alive, 1.0)
+    np.testing.assert_allclose(sat[:, 2], [1.0, 1.0, 0.0])
+    np.testing.assert_allclose(sat[:, 4], [0.5, 0.0, 0.0])
+    w = np.zeros((4, 3, 10))
+    w[..., 7] = NOLOAD_SPEED_JOINT[7]
+    np.testing.assert_allclose(saturation(tau, alive, 0.98, w)[:, 7], 0.0)
+
+
+def test_event_thresholds_may_coincide() -> None:
+    """force_off may equal force_on (no hysteresis); above it is refused."""
+    assert EventConfig(force_on=40.0, force_off=40.0).force_off == 40.0
+    with pytest.raises(ValueError, match="force_off=41"):
+        EventConfig(force_on=40.0, force_off=41.0)
 
 
 class FakePolicy:

@@ -10,12 +10,14 @@ import numpy as np
 import pytest
 import torch
 
-from cassie_dash.analysis.rollout import Trace, cost_of_transport
+from cassie_dash.analysis.rollout import COT_MIN_DISTANCE, Trace, cost_of_transport
 from cassie_dash.analysis.scoring import (
     COST_NAMES,
     fit_schedule,
     normalize_costs,
+    score_table,
     scores,
+    table_schedule,
     top_ranks,
 )
 from cassie_dash.analysis.search import (
@@ -218,6 +220,106 @@ def test_window_costs_by_hand() -> None:
     np.testing.assert_allclose(cot[1], work / 2 / (TOTAL_MASS * 9.81 * 0.6), 1e-5)
     cot = cost_of_transport(tr, 4).numpy()  # two steps: 0.6 and 0.9 m
     np.testing.assert_allclose(cot, work / (TOTAL_MASS * 9.81 * np.array([0.6, 0.9])), 1e-5)
+
+
+def test_a_cost_zero_for_every_survivor_still_ranks_the_rest() -> None:
+    """A cost all survivors share at 0 (e.g. no motor speed) normalizes to 0, not 0 / 0: the
+    scores stay finite and rank by the other costs."""
+    raw = {
+        "speed_error": np.array([1.0, 3.0, 2.0]),
+        "cot": np.array([0.2, 0.2, 0.2]),
+        "torque": np.array([0.5, 0.5, 0.5]),
+        "motor_speed": np.zeros(3),
+    }
+    fell = np.zeros(3, dtype=bool)
+    norm = normalize_costs(raw, fell)
+    np.testing.assert_array_equal(norm["motor_speed_norm"], 0.0)
+    s = scores(norm, fell)
+    np.testing.assert_allclose(s, [1 / 3.5, 1 / 4.5, 1 / 4.0])
+    np.testing.assert_array_equal(top_ranks(np.ones(3), s, fell, 2), [1, 0, 2])
+
+
+def test_a_not_finite_score_is_zero_and_a_fallen_undefined_cot_stays_undefined() -> None:
+    """A survivor with a NaN cost other than cot scores 0 (never NaN, which would sort as
+    neither best nor worst); a fallen combination's NaN cot is not given the survivors' worst
+    (its cot_norm stays NaN, as its raw cot)."""
+    raw = {
+        "speed_error": np.array([0.1, 0.2, 0.1, 0.1]),
+        "cot": np.array([0.2, 0.4, 0.3, np.nan]),
+        "torque": np.array([0.2, np.nan, 0.2, 0.2]),
+        "motor_speed": np.array([0.3, 0.3, 0.3, 0.3]),
+    }
+    fell = np.array([False, False, False, True])
+    norm = normalize_costs(raw, fell)
+    assert np.isnan(norm["cot_norm"][3])
+    s = scores(norm, fell)
+    assert s[1] == 0.0 and s[3] == 0.0 and s[0] > s[2] > 0.0
+
+
+def test_top_ranks_break_ties_in_grid_order() -> None:
+    """Equal scores rank in grid order (a stable sort), also past the small-array sort."""
+    n = 200
+    speed = np.ones(n)
+    score = np.full(n, 0.5)
+    score[[7, 150]] = 0.9
+    rank = top_ranks(speed, score, np.zeros(n, dtype=bool), 5)
+    assert rank[7] == 1 and rank[150] == 2
+    np.testing.assert_array_equal(np.flatnonzero(rank > 2), [0, 1, 2])
+
+
+def test_score_table_keeps_k_per_speed() -> None:
+    """The table's rank column marks the k best survivors of each speed (k from the caller)."""
+    grid = {"speed": np.array([1.0, 1.0, 1.0, 2.0, 2.0, 2.0]), "ratio": np.full(6, 0.5),
+            "freq": np.full(6, 1.5)}  # fmt: skip
+    raw = {
+        "speed_error": np.array([0.3, 0.1, 0.2, 0.2, 0.1, 0.3]),
+        "cot": np.full(6, 0.2),
+        "torque": np.full(6, 0.2),
+        "motor_speed": np.full(6, 0.3),
+        "mean_speed": np.full(6, 1.0),
+        "fell": np.array([0, 0, 0, 0, 1, 0]),
+    }
+    table = score_table(grid, raw, 2)
+    np.testing.assert_array_equal(table["rank"], [0, 1, 2, 1, 0, 2])
+    assert table["score"][4] == 0.0 and table["fell"].tolist() == [0, 0, 0, 0, 1, 0]
+
+
+def test_the_table_schedule_means_each_speed_and_needs_two() -> None:
+    """table_schedule: per distinct speed the mean ratio and freq; one speed is refused."""
+    fit = table_schedule(np.array([3.0, 1.0, 3.0, 1.0]), np.array([0.6, 0.4, 0.8, 0.5]),
+                         np.array([2.0, 1.0, 2.5, 1.5]))  # fmt: skip
+    assert fit.speeds == (1.0, 3.0)
+    np.testing.assert_allclose(fit.ratio, [0.45, 0.7])
+    np.testing.assert_allclose(fit.freq, [1.25, 2.25])
+    with pytest.raises(ValueError, match="schedule table: need points at >= 2 speeds"):
+        table_schedule(np.array([2.0, 2.0]), np.array([0.4, 0.5]), np.array([1.0, 1.1]))
+
+
+def _cot_trace(x: list[float]) -> Trace:
+    """One world whose pelvis x is `x` (recorded after each step), 10 W of motor power a step."""
+    t = len(x)
+    xs = torch.tensor(x)[:, None]
+    return Trace(
+        base_pos=torch.stack([xs, torch.zeros_like(xs), torch.ones_like(xs)], -1),
+        base_vel=torch.zeros(t, 1, 3), foot_pos=torch.zeros(t, 1, 2, 3),
+        foot_force=torch.zeros(t, 1, 2, 3), torque=torch.full((t, 1, 10), 1.0),
+        motor_vel=torch.full((t, 1, 10), 1.0), action=torch.zeros(t, 1, 10),
+        phase=torch.zeros(t, 1), speed_cmd=torch.zeros(t, 1),
+        alive=torch.ones(t, 1, dtype=torch.bool), fell=torch.zeros(1, dtype=torch.bool), dt=0.025,
+    )  # fmt: skip
+
+
+def test_cost_of_transport_from_the_first_step_and_at_the_minimum_distance() -> None:
+    """From step 0 the distance runs from the first record (there is none before it); exactly
+    COT_MIN_DISTANCE covered is enough for a defined cot."""
+    mg = TOTAL_MASS * 9.81
+    tr = _cot_trace([1.0, 1.25, 1.5, 2.0])
+    work = 4 * 10.0 * 0.025
+    np.testing.assert_allclose(cost_of_transport(tr, 0).numpy(), [work / (mg * 1.0)], 1e-5)
+    tr = _cot_trace([0.0, 0.0, 0.25, 0.5])
+    assert COT_MIN_DISTANCE == 0.5
+    np.testing.assert_allclose(cost_of_transport(tr, 1).numpy(), [3 * 10 * 0.025 / (mg * 0.5)],
+                               1e-5)  # fmt: skip
 
 
 def _read(path) -> list[dict[str, str]]:
