@@ -89,12 +89,17 @@ class FakePolicy:
         return torch.full((obs.shape[0], 10), self.value)
 
 
+def fake_controller(env, cfg=CFG, run=None, stand=None, phases=PHASES, **kw) -> DashController:
+    """A controller over a fake env that starts each world where `env.place` puts it, with
+    fake policies (run: a constant 1, stand: 0) unless given."""
+    run, stand = run or FakePolicy(1.0), stand or FakePolicy(0.0)
+    return DashController(env, run, stand, phases, cfg, place_start=lambda e, x: e.place(x), **kw)
+
+
 def run_fake(strategies, cfg=CFG, fall_at=None, run_value=1.0, phases=PHASES):
     env = FakeEnv(len(strategies), fall_at)
     run, stand = FakePolicy(run_value), FakePolicy(0.0)
-    ctrl = DashController(
-        env, run, stand, phases, cfg, strategies=strategies, place_start=lambda e, x: e.place(x)
-    )
+    ctrl = fake_controller(env, cfg, run, stand, phases, strategies=strategies)
     return ctrl.run(), env, run, stand
 
 

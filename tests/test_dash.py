@@ -23,7 +23,7 @@ from cassie_dash.dash.trials import splits_of, summarize
 from cassie_dash.gait.schedule import HandTuned
 from cassie_dash.model.geometry import FOOT_REACH
 
-from .dash_fakes import CFG, DT, PHASES, FakeEnv, FakePolicy, ev, run_fake
+from .dash_fakes import CFG, DT, PHASES, FakeEnv, FakePolicy, ev, fake_controller, run_fake
 
 
 def test_a_foot_over_the_start_line_is_a_false_start() -> None:
@@ -145,9 +145,7 @@ def test_stillness_is_judged_over_a_window(window: float, expect: list[bool]) ->
     a steady drift fails both."""
     env = SwayEnv(3)
     cfg = replace(CFG, still_window_s=window)
-    ctrl = DashController(
-        env, FakePolicy(1.0), FakePolicy(0.0), PHASES, cfg, place_start=lambda e, x: e.place(x)
-    )
+    ctrl = fake_controller(env, cfg)
     out = ctrl.run()
     assert out.success.tolist() == expect
     assert REASONS[int(out.reason[1])] == "moving"
@@ -168,14 +166,7 @@ def test_the_one_sample_stillness_test_is_horizontal() -> None:
     """`still_window_s=0` judges the pelvis's horizontal speed at the last step, as the
     windowed test judges its horizontal displacement: vertical motion is not moving."""
     cfg = replace(CFG, still_window_s=0.0)
-    ctrl = DashController(
-        BobEnv(1),
-        FakePolicy(1.0),
-        FakePolicy(0.0),
-        PHASES,
-        cfg,
-        place_start=lambda e, x: e.place(x),
-    )
+    ctrl = fake_controller(BobEnv(1), cfg)
     out = ctrl.run()
     assert out.success.tolist() == [True], REASONS[int(out.reason[0])]
 
@@ -274,10 +265,7 @@ def test_per_world_speeds_match_one_dash_per_speed() -> None:
     dash per speed with the config's scalar speed; the time-out follows the slowest world."""
     speeds = [1.0, 2.0, 4.0]
     env = FakeEnv(len(speeds))
-    ctrl = DashController(
-        env, FakePolicy(1.0), FakePolicy(0.0), PHASES, CFG, place_start=lambda e, x: e.place(x),
-        speeds=speeds,
-    )  # fmt: skip
+    ctrl = fake_controller(env, speeds=speeds)
     assert ctrl.cfg.race_limit_s == replace(CFG, speed=1.0).race_limit_s
     both = ctrl.run()
     for i, v in enumerate(speeds):
@@ -320,9 +308,7 @@ def test_unloaded_feet_and_a_foot_short_of_the_line_fail_the_dash() -> None:
     enough to fail) and both feet and the pelvis past the line ("short"), each failing only
     its own world; a world failing both reports the first in REASONS order ("short")."""
     env = FeetEnv(5)
-    ctrl = DashController(
-        env, FakePolicy(1.0), FakePolicy(0.0), PHASES, CFG, place_start=lambda e, x: e.place(x)
-    )
+    ctrl = fake_controller(env)
     out = ctrl.run()
     assert out.success.tolist() == [True, False, False, False, False]
     assert [REASONS[int(r)] for r in out.reason[1:]] == ["contact", "short", "contact", "short"]
@@ -346,16 +332,10 @@ def test_summary_means_are_over_their_own_trials() -> None:
     start_loss_s every dash that reached the line, one that fell after it included; a dash
     that fell before the line is in neither."""
     speeds = [2.0, 1.0, 2.0]
-    probe = DashController(
-        FakeEnv(3), FakePolicy(1.0), FakePolicy(0.0), PHASES, CFG,
-        place_start=lambda e, x: e.place(x), speeds=speeds,
-    ).run()  # fmt: skip
+    probe = fake_controller(FakeEnv(3), speeds=speeds).run()
     after = round((CFG.stand_s + float(probe.finish_time[1])) / DT) + 2  # world 1 past the line
     env = FakeEnv(3, fall_at={1: after, 2: round(CFG.stand_s / DT) + 3})
-    out = DashController(
-        env, FakePolicy(1.0), FakePolicy(0.0), PHASES, CFG,
-        place_start=lambda e, x: e.place(x), speeds=speeds,
-    ).run()  # fmt: skip
+    out = fake_controller(env, speeds=speeds).run()
     assert out.success.tolist() == [True, False, False]
     reached = torch.isfinite(out.finish_time)
     assert reached.tolist() == [True, True, False]
@@ -388,14 +368,7 @@ def test_a_pelvis_short_of_the_line_fails_though_the_feet_are_past() -> None:
     """The "short" test judges the pelvis as well as both feet: world 1's feet are past the line at
     the end of the hold but its pelvis is not (the window starts after it moved back)."""
     cfg = replace(CFG, still_window_s=0.1)
-    ctrl = DashController(
-        LeanEnv(2),
-        FakePolicy(1.0),
-        FakePolicy(0.0),
-        PHASES,
-        cfg,
-        place_start=lambda e, x: e.place(x),
-    )
+    ctrl = fake_controller(LeanEnv(2), cfg)
     out = ctrl.run()
     assert out.success.tolist() == [True, False]
     assert REASONS[int(out.reason[1])] == "short"
@@ -546,10 +519,7 @@ def test_a_dash_cut_by_the_step_cap_fails_as_a_time_out() -> None:
     as a time-out (a reason and a failure time), while an 'immediate' world beside it
     succeeds."""
     env = StuckClockEnv(2)
-    ctrl = DashController(
-        env, FakePolicy(1.0), FakePolicy(0.0), PHASES, CFG, strategies=["immediate", "apex"],
-        place_start=lambda e, x: e.place(x),
-    )  # fmt: skip
+    ctrl = fake_controller(env, strategies=["immediate", "apex"])
     out = ctrl.run()
     assert env.k == ctrl.max_steps()
     assert out.success.tolist() == [True, False]
